@@ -1,0 +1,1 @@
+//! Cross-crate end-to-end tests for rodflow live in `tests/tests/`.
