@@ -1,1 +1,626 @@
-//! TODO(D2)
+//! Linked-cell + Verlet-skin neighbour list (DESIGN §3: "linked cells + Verlet skin, rebuilt on
+//! displacement, O(N)").
+//!
+//! # What the list holds
+//!
+//! * A **half list** of candidate sphere pairs whose centre distance is below
+//!   `r_i + r_j + skin` at build time, bonded (excluded) pairs removed.
+//! * For every sphere, the **candidate walls**: walls closer than `r + skin` to it at build time,
+//!   so a step tests each sphere only against the walls it can touch.
+//! * The **incoming CSR**: for every sphere, the pairs in which it is the second member, in
+//!   ascending pair order (used by the deterministic parallel force gather in
+//!   [`crate::contacts`]).
+//!
+//! # Ordering (deterministic, spatially sorted)
+//!
+//! Spheres are counting-sorted into cells of edge `≥ 2 r_max + skin` (stable in storage index),
+//! which gives the *slot* order: slot `s` holds storage index [`NeighborList::order`]`[s]`.
+//! Pairs are grouped by their first member in slot order (CSR [`NeighborList::pair_start`]),
+//! and the second member of every pair always sits at a later slot than the first (same cell,
+//! later in the cell, or one of the 13 forward cells of the half stencil). Consecutive pairs
+//! therefore touch spheres that are close in space, and the whole list is a deterministic function
+//! of the build-time positions, radii, ids, exclusions, walls and skin — never of the thread count.
+//!
+//! # Rebuild criterion
+//!
+//! The list stays valid while no sphere has moved more than `skin / 2` since the build (then no
+//! pair can have approached by more than `skin`, and no sphere can have approached a static wall
+//! by more than `skin / 2`); [`NeighborList::needs_rebuild`] also asks for a rebuild when the
+//! sphere set, an id or a radius changed.
+
+use crate::spheres::SphereId;
+use geometry::{Geometry, SurfaceContact};
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Number of slots handled by one parallel task while building the pair list.
+const BUILD_BLOCK: usize = 1024;
+
+/// Half-stencil of forward neighbour cells (13 offsets whose linear cell index is larger).
+const FORWARD: [(i64, i64, i64); 13] = [
+    (1, 0, 0),
+    (-1, 1, 0),
+    (0, 1, 0),
+    (1, 1, 0),
+    (-1, -1, 1),
+    (0, -1, 1),
+    (1, -1, 1),
+    (-1, 0, 1),
+    (0, 0, 1),
+    (1, 0, 1),
+    (-1, 1, 1),
+    (0, 1, 1),
+    (1, 1, 1),
+];
+
+/// Uniform cell grid over the bounding box of the sphere centres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Grid {
+    /// Lower corner of cell (0, 0, 0).
+    origin: DVec3,
+    /// Inverse cell edge.
+    inv_h: f64,
+    /// Cells per axis.
+    dims: [usize; 3],
+}
+
+impl Grid {
+    /// Cell coordinates of `x` (clamped into the grid; non-finite coordinates map to cell 0).
+    #[inline]
+    fn coords(&self, x: DVec3) -> [usize; 3] {
+        let f = (x - self.origin) * self.inv_h;
+        // `as usize` saturates: negative and NaN give 0.
+        [
+            (f.x as usize).min(self.dims[0] - 1),
+            (f.y as usize).min(self.dims[1] - 1),
+            (f.z as usize).min(self.dims[2] - 1),
+        ]
+    }
+
+    /// Linear index of cell coordinates (x fastest).
+    #[inline]
+    fn linear(&self, c: [usize; 3]) -> usize {
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+
+    /// Total number of cells.
+    fn len(&self) -> usize {
+        self.dims[0] * self.dims[1] * self.dims[2]
+    }
+}
+
+/// Linked-cell Verlet neighbour list of sphere pairs and sphere–wall candidates (DESIGN §3).
+#[derive(Debug, Clone)]
+pub struct NeighborList {
+    skin: f64,
+    valid: bool,
+    builds: u64,
+    ref_position: Vec<DVec3>,
+    ref_radius: Vec<f64>,
+    ref_id: Vec<SphereId>,
+    excluded: Vec<(SphereId, SphereId)>,
+    excl_index_ids: Vec<SphereId>,
+    excl_index_valid: bool,
+    excl_start: Vec<u32>,
+    excl_partner: Vec<u32>,
+    grid: Option<Grid>,
+    cell_of: Vec<u32>,
+    cell_start: Vec<u32>,
+    order: Vec<u32>,
+    slot_of: Vec<u32>,
+    sorted_position: Vec<DVec3>,
+    sorted_radius: Vec<f64>,
+    pair_start: Vec<u32>,
+    pair_j: Vec<u32>,
+    in_start: Vec<u32>,
+    in_pair: Vec<u32>,
+    wall_start: Vec<u32>,
+    wall_index: Vec<u32>,
+    block_pairs: Vec<(Vec<u32>, Vec<u32>)>,
+    block_walls: Vec<(Vec<u32>, Vec<u32>)>,
+}
+
+impl NeighborList {
+    /// An empty (not yet built) list with Verlet skin `skin` (m, ≥ 0; a non-finite or negative
+    /// value is treated as 0, i.e. rebuild whenever anything moves).
+    pub fn new(skin: f64) -> Self {
+        let skin = if skin.is_finite() && skin > 0.0 {
+            skin
+        } else {
+            0.0
+        };
+        Self {
+            skin,
+            valid: false,
+            builds: 0,
+            ref_position: Vec::new(),
+            ref_radius: Vec::new(),
+            ref_id: Vec::new(),
+            excluded: Vec::new(),
+            excl_index_ids: Vec::new(),
+            excl_index_valid: false,
+            excl_start: Vec::new(),
+            excl_partner: Vec::new(),
+            grid: None,
+            cell_of: Vec::new(),
+            cell_start: Vec::new(),
+            order: Vec::new(),
+            slot_of: Vec::new(),
+            sorted_position: Vec::new(),
+            sorted_radius: Vec::new(),
+            pair_start: vec![0],
+            pair_j: Vec::new(),
+            in_start: vec![0],
+            in_pair: Vec::new(),
+            wall_start: vec![0],
+            wall_index: Vec::new(),
+            block_pairs: Vec::new(),
+            block_walls: Vec::new(),
+        }
+    }
+
+    /// The Verlet skin (m).
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
+
+    /// Number of builds so far.
+    pub fn builds(&self) -> u64 {
+        self.builds
+    }
+
+    /// True once built and not invalidated.
+    pub fn is_valid(&self) -> bool {
+        self.valid
+    }
+
+    /// Forces a rebuild at the next [`NeighborList::needs_rebuild`] check.
+    pub fn invalidate(&mut self) {
+        self.valid = false;
+    }
+
+    /// Sets the pairs (by sphere id, either order) that never enter the list (bonded
+    /// neighbours). Invalidates the list.
+    pub fn set_excluded_pairs(&mut self, pairs: &[(SphereId, SphereId)]) {
+        self.excluded = pairs
+            .iter()
+            .filter(|(a, b)| a != b)
+            .map(|&(a, b)| if a < b { (a, b) } else { (b, a) })
+            .collect();
+        self.excluded.sort_unstable();
+        self.excluded.dedup();
+        self.excl_index_valid = false;
+        self.valid = false;
+    }
+
+    /// The excluded id pairs, normalised to `lo < hi`, sorted, without duplicates.
+    pub fn excluded_pairs(&self) -> &[(SphereId, SphereId)] {
+        &self.excluded
+    }
+
+    /// True when the list must be rebuilt before use: never built, invalidated, the number of
+    /// spheres, an id or a radius changed, or some sphere moved more than `skin / 2` since the
+    /// last build.
+    pub fn needs_rebuild(&self, position: &[DVec3], radius: &[f64], id: &[SphereId]) -> bool {
+        if !self.valid
+            || position.len() != self.ref_position.len()
+            || radius.len() != position.len()
+            || id.len() != position.len()
+        {
+            return true;
+        }
+        if id != self.ref_id.as_slice()
+            || radius
+                .iter()
+                .zip(&self.ref_radius)
+                .any(|(a, b)| a.to_bits() != b.to_bits())
+        {
+            return true;
+        }
+        let half = 0.5 * self.skin;
+        let lim = half * half;
+        const CHUNK: usize = 2048;
+        let moved = |(x, x0): (&[DVec3], &[DVec3])| {
+            x.iter()
+                .zip(x0)
+                .any(|(a, b)| !((*a - *b).length_squared() <= lim))
+        };
+        if position.len() > 2 * CHUNK && rayon::current_num_threads() > 1 {
+            position
+                .par_chunks(CHUNK)
+                .zip(self.ref_position.par_chunks(CHUNK))
+                .any(moved)
+        } else {
+            moved((position, &self.ref_position))
+        }
+    }
+
+    /// Rebuilds the list from the current state (O(N) expected for bounded density).
+    /// `position`, `radius` and `id` are indexed by storage index and must have equal length.
+    pub fn build(&mut self, position: &[DVec3], radius: &[f64], id: &[SphereId], walls: &Geometry) {
+        let n = position.len().min(radius.len()).min(id.len());
+        let (position, radius, id) = (&position[..n], &radius[..n], &id[..n]);
+        self.update_exclusion_index(id);
+        self.build_grid(position, radius);
+        self.build_pairs();
+        self.build_incoming(n);
+        self.build_walls(position, radius, walls);
+        self.ref_position.clear();
+        self.ref_position.extend_from_slice(position);
+        self.ref_radius.clear();
+        self.ref_radius.extend_from_slice(radius);
+        self.ref_id.clear();
+        self.ref_id.extend_from_slice(id);
+        self.valid = true;
+        self.builds += 1;
+    }
+
+    /// Number of spheres at the last build.
+    pub fn len(&self) -> usize {
+        self.ref_position.len()
+    }
+
+    /// True when built for zero spheres (or never built).
+    pub fn is_empty(&self) -> bool {
+        self.ref_position.is_empty()
+    }
+
+    /// Positions at the last build (the rebuild criterion's reference), by storage index.
+    pub fn reference_positions(&self) -> &[DVec3] {
+        &self.ref_position
+    }
+
+    /// Slot order: `order()[s]` is the storage index of the sphere at slot `s` (cell-sorted).
+    pub fn order(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// Inverse of [`NeighborList::order`]: slot of each storage index.
+    pub fn slot_of(&self) -> &[u32] {
+        &self.slot_of
+    }
+
+    /// CSR over slots: the pairs whose first member is the sphere at slot `s` are
+    /// `pair_start()[s] .. pair_start()[s + 1]` (length `len() + 1`).
+    pub fn pair_start(&self) -> &[u32] {
+        &self.pair_start
+    }
+
+    /// Second member (storage index) of each pair.
+    pub fn pair_second(&self) -> &[u32] {
+        &self.pair_j
+    }
+
+    /// Number of pairs in the list.
+    pub fn pair_count(&self) -> usize {
+        self.pair_j.len()
+    }
+
+    /// All pairs as `(first, second)` storage indices, in list order (allocates; for tests and
+    /// diagnostics).
+    pub fn pairs(&self) -> Vec<(u32, u32)> {
+        let mut out = Vec::with_capacity(self.pair_j.len());
+        for (s, w) in self.pair_start.windows(2).enumerate() {
+            let a = self.order[s];
+            for &b in &self.pair_j[w[0] as usize..w[1] as usize] {
+                out.push((a, b));
+            }
+        }
+        out
+    }
+
+    /// CSR over storage indices: the pairs in which sphere `k` is the second member are
+    /// `incoming_pairs()[incoming_start()[k] .. incoming_start()[k + 1]]`, ascending.
+    pub fn incoming_start(&self) -> &[u32] {
+        &self.in_start
+    }
+
+    /// Pair indices of the incoming CSR (see [`NeighborList::incoming_start`]).
+    pub fn incoming_pairs(&self) -> &[u32] {
+        &self.in_pair
+    }
+
+    /// CSR over storage indices: the candidate walls of sphere `k` are
+    /// `wall_candidates()[wall_start()[k] .. wall_start()[k + 1]]` (ascending wall index).
+    pub fn wall_start(&self) -> &[u32] {
+        &self.wall_start
+    }
+
+    /// Wall index of each sphere–wall candidate (see [`NeighborList::wall_start`]).
+    pub fn wall_candidates(&self) -> &[u32] {
+        &self.wall_index
+    }
+
+    /// Rebuilds the per-storage-index exclusion CSR when the ids or the exclusions changed.
+    fn update_exclusion_index(&mut self, id: &[SphereId]) {
+        if self.excl_index_valid && self.excl_index_ids.as_slice() == id {
+            return;
+        }
+        let n = id.len();
+        self.excl_start.clear();
+        self.excl_start.resize(n + 1, 0);
+        self.excl_partner.clear();
+        if !self.excluded.is_empty() {
+            let mut by_id: Vec<(SphereId, u32)> =
+                id.iter().enumerate().map(|(k, &i)| (i, k as u32)).collect();
+            by_id.sort_unstable();
+            let find = |x: SphereId| {
+                by_id
+                    .binary_search_by_key(&x, |e| e.0)
+                    .ok()
+                    .map(|p| by_id[p].1)
+            };
+            let mut links: Vec<(u32, u32)> = Vec::with_capacity(2 * self.excluded.len());
+            for &(a, b) in &self.excluded {
+                if let (Some(ka), Some(kb)) = (find(a), find(b)) {
+                    links.push((ka, kb));
+                    links.push((kb, ka));
+                }
+            }
+            links.sort_unstable();
+            for &(a, _) in &links {
+                self.excl_start[a as usize + 1] += 1;
+            }
+            for k in 0..n {
+                self.excl_start[k + 1] += self.excl_start[k];
+            }
+            self.excl_partner.extend(links.iter().map(|l| l.1));
+        }
+        self.excl_index_ids.clear();
+        self.excl_index_ids.extend_from_slice(id);
+        self.excl_index_valid = true;
+    }
+
+    /// Sets up the cell grid and the slot order.
+    fn build_grid(&mut self, position: &[DVec3], radius: &[f64]) {
+        let n = position.len();
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        let mut r_max: f64 = 0.0;
+        for (x, &r) in position.iter().zip(radius) {
+            if x.is_finite() {
+                lo = lo.min(*x);
+                hi = hi.max(*x);
+            }
+            if r.is_finite() {
+                r_max = r_max.max(r);
+            }
+        }
+        if !(lo.is_finite() && hi.is_finite()) {
+            lo = DVec3::ZERO;
+            hi = DVec3::ZERO;
+        }
+        // Cell edge ≥ the largest pair cut-off, with a relative margin against rounding in the
+        // cell-coordinate computation.
+        let cut = 2.0 * r_max + self.skin;
+        let mut h = if cut > 0.0 && cut.is_finite() {
+            cut * (1.0 + 1e-9)
+        } else {
+            1.0
+        };
+        let ext = hi - lo;
+        let max_cells = (2 * n + 8) as f64;
+        let dims_for = |h: f64| {
+            let d = |e: f64| ((e / h).floor() + 1.0).clamp(1.0, 1e15);
+            [d(ext.x), d(ext.y), d(ext.z)]
+        };
+        let mut d = dims_for(h);
+        // Sparse systems (a sphere far from the rest): coarsen the grid so memory stays O(N).
+        while d[0] * d[1] * d[2] > max_cells {
+            h *= ((d[0] * d[1] * d[2]) / max_cells).cbrt().max(1.01);
+            d = dims_for(h);
+        }
+        let grid = Grid {
+            origin: lo,
+            inv_h: 1.0 / h,
+            dims: [d[0] as usize, d[1] as usize, d[2] as usize],
+        };
+        let n_cells = grid.len();
+        self.cell_of.clear();
+        self.cell_of
+            .extend(position.iter().map(|x| grid.linear(grid.coords(*x)) as u32));
+        self.cell_start.clear();
+        self.cell_start.resize(n_cells + 1, 0);
+        for &c in &self.cell_of {
+            self.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..n_cells {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.order.clear();
+        self.order.resize(n, 0);
+        {
+            // Stable counting sort: cursor per cell.
+            let mut cursor: Vec<u32> = self.cell_start[..n_cells].to_vec();
+            for (k, &c) in self.cell_of.iter().enumerate() {
+                let s = &mut cursor[c as usize];
+                self.order[*s as usize] = k as u32;
+                *s += 1;
+            }
+        }
+        self.slot_of.clear();
+        self.slot_of.resize(n, 0);
+        for (s, &k) in self.order.iter().enumerate() {
+            self.slot_of[k as usize] = s as u32;
+        }
+        self.sorted_position.clear();
+        self.sorted_position
+            .extend(self.order.iter().map(|&k| position[k as usize]));
+        self.sorted_radius.clear();
+        self.sorted_radius
+            .extend(self.order.iter().map(|&k| radius[k as usize]));
+        self.grid = Some(grid);
+    }
+
+    /// Generates the half list in slot order (parallel over slot blocks, concatenated in order).
+    fn build_pairs(&mut self) {
+        let n = self.order.len();
+        let grid = self.grid.expect("grid built before pairs");
+        let n_blocks = n.div_ceil(BUILD_BLOCK);
+        self.block_pairs.resize_with(n_blocks, Default::default);
+        let ctx = PairContext {
+            grid,
+            skin: self.skin,
+            cell_start: &self.cell_start,
+            cell_of: &self.cell_of,
+            order: &self.order,
+            pos: &self.sorted_position,
+            rad: &self.sorted_radius,
+            excl_start: &self.excl_start,
+            excl_partner: &self.excl_partner,
+        };
+        self.block_pairs[..n_blocks]
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(b, (counts, js))| {
+                let s0 = b * BUILD_BLOCK;
+                let s1 = (s0 + BUILD_BLOCK).min(n);
+                ctx.pairs_of_block(s0, s1, counts, js);
+            });
+        self.pair_start.clear();
+        self.pair_start.reserve(n + 1);
+        self.pair_start.push(0);
+        self.pair_j.clear();
+        let mut total = 0u32;
+        for (counts, js) in &self.block_pairs[..n_blocks] {
+            for &c in counts {
+                total += c;
+                self.pair_start.push(total);
+            }
+            self.pair_j.extend_from_slice(js);
+        }
+    }
+
+    /// Builds the incoming CSR (pairs per second member, ascending pair index).
+    fn build_incoming(&mut self, n: usize) {
+        self.in_start.clear();
+        self.in_start.resize(n + 1, 0);
+        for &j in &self.pair_j {
+            self.in_start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.in_start[k + 1] += self.in_start[k];
+        }
+        self.in_pair.clear();
+        self.in_pair.resize(self.pair_j.len(), 0);
+        let mut cursor: Vec<u32> = self.in_start[..n].to_vec();
+        for (p, &j) in self.pair_j.iter().enumerate() {
+            let c = &mut cursor[j as usize];
+            self.in_pair[*c as usize] = p as u32;
+            *c += 1;
+        }
+    }
+
+    /// Finds the candidate walls of every sphere (parallel over storage-index blocks).
+    fn build_walls(&mut self, position: &[DVec3], radius: &[f64], walls: &Geometry) {
+        let n = position.len();
+        self.wall_start.clear();
+        self.wall_start.push(0);
+        self.wall_index.clear();
+        if walls.walls.is_empty() {
+            self.wall_start.resize(n + 1, 0);
+            return;
+        }
+        let n_blocks = n.div_ceil(BUILD_BLOCK);
+        self.block_walls.resize_with(n_blocks, Default::default);
+        let skin = self.skin;
+        let bounds: Vec<(DVec3, DVec3)> = walls.walls.iter().map(|w| w.shape.bounds()).collect();
+        self.block_walls[..n_blocks]
+            .par_iter_mut()
+            .enumerate()
+            .for_each_init(Vec::<SurfaceContact>::new, |scratch, (b, (counts, ws))| {
+                counts.clear();
+                ws.clear();
+                let k0 = b * BUILD_BLOCK;
+                let k1 = (k0 + BUILD_BLOCK).min(n);
+                for k in k0..k1 {
+                    let x = position[k];
+                    let reach = radius[k] + skin;
+                    let mut c = 0u32;
+                    for (w, wall) in walls.walls.iter().enumerate() {
+                        let (blo, bhi) = bounds[w];
+                        // Distance from x to the wall's touchable bounds: a cheap reject.
+                        let gap = (blo - x).max(x - bhi).max(DVec3::ZERO);
+                        if gap.length_squared() > reach * reach {
+                            continue;
+                        }
+                        scratch.clear();
+                        wall.shape.sphere_contacts(x, reach, scratch);
+                        if !scratch.is_empty() {
+                            ws.push(w as u32);
+                            c += 1;
+                        }
+                    }
+                    counts.push(c);
+                }
+            });
+        let mut total = 0u32;
+        for (counts, ws) in &self.block_walls[..n_blocks] {
+            for &c in counts {
+                total += c;
+                self.wall_start.push(total);
+            }
+            self.wall_index.extend_from_slice(ws);
+        }
+    }
+}
+
+/// Read-only state shared by the parallel pair-generation tasks.
+struct PairContext<'a> {
+    grid: Grid,
+    skin: f64,
+    cell_start: &'a [u32],
+    cell_of: &'a [u32],
+    order: &'a [u32],
+    pos: &'a [DVec3],
+    rad: &'a [f64],
+    excl_start: &'a [u32],
+    excl_partner: &'a [u32],
+}
+
+impl PairContext<'_> {
+    /// Appends the pairs of slots `s0..s1` (per-slot counts and second members).
+    fn pairs_of_block(&self, s0: usize, s1: usize, counts: &mut Vec<u32>, js: &mut Vec<u32>) {
+        counts.clear();
+        js.clear();
+        let g = &self.grid;
+        let [nx, ny, nz] = g.dims;
+        for s in s0..s1 {
+            let a = self.order[s] as usize;
+            let xa = self.pos[s];
+            let ra = self.rad[s] + self.skin;
+            let excl =
+                &self.excl_partner[self.excl_start[a] as usize..self.excl_start[a + 1] as usize];
+            let before = js.len();
+            let c = self.cell_of[a] as usize;
+            let scan = |t0: usize, t1: usize, js: &mut Vec<u32>| {
+                for t in t0..t1 {
+                    let cut = ra + self.rad[t];
+                    if (self.pos[t] - xa).length_squared() < cut * cut {
+                        let b = self.order[t];
+                        if excl.is_empty() || !excl.contains(&b) {
+                            js.push(b);
+                        }
+                    }
+                }
+            };
+            scan(s + 1, self.cell_start[c + 1] as usize, js);
+            let cx = (c % nx) as i64;
+            let cy = ((c / nx) % ny) as i64;
+            let cz = (c / (nx * ny)) as i64;
+            for &(dx, dy, dz) in &FORWARD {
+                let (x, y, z) = (cx + dx, cy + dy, cz + dz);
+                if x < 0 || y < 0 || x >= nx as i64 || y >= ny as i64 || z >= nz as i64 {
+                    continue;
+                }
+                let c2 = g.linear([x as usize, y as usize, z as usize]);
+                scan(
+                    self.cell_start[c2] as usize,
+                    self.cell_start[c2 + 1] as usize,
+                    js,
+                );
+            }
+            counts.push((js.len() - before) as u32);
+        }
+    }
+}
