@@ -13,13 +13,16 @@
 //!
 //! # Ordering (deterministic, spatially sorted)
 //!
-//! Spheres are counting-sorted into cells of edge `≥ 2 r_max + skin` (stable in storage index),
-//! which gives the *slot* order: slot `s` holds storage index [`NeighborList::order`]`[s]`.
+//! Spheres are counting-sorted into cells of edge `≥ 2 r_max + skin` and ordered by id within a
+//! cell, which gives the *slot* order: slot `s` holds storage index [`NeighborList::order`]`[s]`.
 //! Pairs are grouped by their first member in slot order (CSR [`NeighborList::pair_start`]),
 //! and the second member of every pair always sits at a later slot than the first (same cell,
 //! later in the cell, or one of the 13 forward cells of the half stencil). Consecutive pairs
 //! therefore touch spheres that are close in space, and the whole list is a deterministic function
-//! of the build-time positions, radii, ids, exclusions, walls and skin — never of the thread count.
+//! of the build-time positions, radii, ids, exclusions, walls and skin — never of the thread count,
+//! and (up to the storage indices it stores) not of the storage order either: permuting the
+//! spheres permutes the indices but leaves the slot sequence of ids, and so every sum built on
+//! it, unchanged.
 //!
 //! # Rebuild criterion
 //!
@@ -241,7 +244,7 @@ impl NeighborList {
         let n = position.len().min(radius.len()).min(id.len());
         let (position, radius, id) = (&position[..n], &radius[..n], &id[..n]);
         self.update_exclusion_index(id);
-        self.build_grid(position, radius);
+        self.build_grid(position, radius, id);
         self.build_pairs();
         self.build_incoming(n);
         self.build_walls(position, radius, walls);
@@ -372,7 +375,7 @@ impl NeighborList {
     }
 
     /// Sets up the cell grid and the slot order.
-    fn build_grid(&mut self, position: &[DVec3], radius: &[f64]) {
+    fn build_grid(&mut self, position: &[DVec3], radius: &[f64], id: &[SphereId]) {
         let n = position.len();
         let mut lo = DVec3::splat(f64::INFINITY);
         let mut hi = DVec3::splat(f64::NEG_INFINITY);
@@ -436,6 +439,14 @@ impl NeighborList {
                 let s = &mut cursor[c as usize];
                 self.order[*s as usize] = k as u32;
                 *s += 1;
+            }
+        }
+        // Within a cell, order by id: the slot order (and with it the pair list and every
+        // force sum) is then independent of the storage order.
+        for c in 0..n_cells {
+            let (c0, c1) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
+            if c1 - c0 > 1 {
+                self.order[c0..c1].sort_unstable_by_key(|&k| id[k as usize]);
             }
         }
         self.slot_of.clear();
