@@ -322,7 +322,7 @@ impl Shape {
                 if !z_max.is_finite() {
                     return Err(invalid(wall, "z_max", z_max, "must be finite"));
                 }
-                if !(z_min < z_max) {
+                if z_min >= z_max {
                     return Err(invalid(wall, "z_max", z_max, "must be greater than z_min"));
                 }
             }
@@ -385,7 +385,7 @@ impl Shape {
 
     /// Calls `f` for every contact [`Shape::sphere_contacts`] would report (no allocation).
     pub fn for_each_contact(&self, centre: DVec3, radius: f64, f: &mut impl FnMut(SurfaceContact)) {
-        if !(radius > 0.0) || !centre.is_finite() {
+        if radius.is_nan() || radius <= 0.0 || !centre.is_finite() {
             return;
         }
         match self {
