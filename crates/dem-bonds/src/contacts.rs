@@ -31,6 +31,9 @@
 //! A neighbour-list rebuild reorders the sums (the cell order changes), so runs that rebuild at
 //! different steps agree only to rounding.
 
+// CSR walks index several parallel arrays by the same position.
+#![allow(clippy::needless_range_loop)]
+
 use crate::neighbor::NeighborList;
 use crate::spheres::{SphereId, Spheres};
 use contact_hertz::{
@@ -350,7 +353,7 @@ fn sphere_wall(
     w: DVec3,
 ) -> Option<ContactKinematics> {
     let overlap = r - sc.distance;
-    if !(overlap > 0.0) {
+    if overlap.is_nan() || overlap <= 0.0 {
         return None;
     }
     Some(ContactKinematics {

@@ -39,22 +39,10 @@ use rayon::prelude::*;
 /// Number of slots handled by one parallel task while building the pair list.
 const BUILD_BLOCK: usize = 1024;
 
-/// Half-stencil of forward neighbour cells (13 offsets whose linear cell index is larger).
-const FORWARD: [(i64, i64, i64); 13] = [
-    (1, 0, 0),
-    (-1, 1, 0),
-    (0, 1, 0),
-    (1, 1, 0),
-    (-1, -1, 1),
-    (0, -1, 1),
-    (1, -1, 1),
-    (-1, 0, 1),
-    (0, 0, 1),
-    (1, 0, 1),
-    (-1, 1, 1),
-    (0, 1, 1),
-    (1, 1, 1),
-];
+/// Forward rows of the half stencil, as (dy, dz) offsets: the same row (dz = 0, dy = 0) is
+/// handled separately (the rest of the own cell and the cell at dx = +1); each of these rows is
+/// scanned over dx = −1..=1 as one contiguous range of slots.
+const FORWARD_ROWS: [(i64, i64); 4] = [(1, 0), (-1, 1), (0, 1), (1, 1)];
 
 /// Uniform cell grid over the bounding box of the sphere centres.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -108,6 +96,7 @@ pub struct NeighborList {
     excl_partner: Vec<u32>,
     grid: Option<Grid>,
     cell_of: Vec<u32>,
+    slot_cell: Vec<u32>,
     cell_start: Vec<u32>,
     order: Vec<u32>,
     slot_of: Vec<u32>,
@@ -146,6 +135,7 @@ impl NeighborList {
             excl_partner: Vec::new(),
             grid: None,
             cell_of: Vec::new(),
+            slot_cell: Vec::new(),
             cell_start: Vec::new(),
             order: Vec::new(),
             slot_of: Vec::new(),
@@ -224,9 +214,10 @@ impl NeighborList {
         let lim = half * half;
         const CHUNK: usize = 2048;
         let moved = |(x, x0): (&[DVec3], &[DVec3])| {
-            x.iter()
-                .zip(x0)
-                .any(|(a, b)| !((*a - *b).length_squared() <= lim))
+            x.iter().zip(x0).any(|(a, b)| {
+                let d2 = (*a - *b).length_squared();
+                d2 > lim || d2.is_nan()
+            })
         };
         if position.len() > 2 * CHUNK && rayon::current_num_threads() > 1 {
             position
@@ -449,6 +440,9 @@ impl NeighborList {
                 self.order[c0..c1].sort_unstable_by_key(|&k| id[k as usize]);
             }
         }
+        self.slot_cell.clear();
+        self.slot_cell
+            .extend(self.order.iter().map(|&k| self.cell_of[k as usize]));
         self.slot_of.clear();
         self.slot_of.resize(n, 0);
         for (s, &k) in self.order.iter().enumerate() {
@@ -473,8 +467,9 @@ impl NeighborList {
             grid,
             skin: self.skin,
             cell_start: &self.cell_start,
-            cell_of: &self.cell_of,
+            slot_cell: &self.slot_cell,
             order: &self.order,
+            any_excluded: !self.excl_partner.is_empty(),
             pos: &self.sorted_position,
             rad: &self.sorted_radius,
             excl_start: &self.excl_start,
@@ -581,8 +576,9 @@ struct PairContext<'a> {
     grid: Grid,
     skin: f64,
     cell_start: &'a [u32],
-    cell_of: &'a [u32],
+    slot_cell: &'a [u32],
     order: &'a [u32],
+    any_excluded: bool,
     pos: &'a [DVec3],
     rad: &'a [f64],
     excl_start: &'a [u32],
@@ -596,42 +592,69 @@ impl PairContext<'_> {
         js.clear();
         let g = &self.grid;
         let [nx, ny, nz] = g.dims;
+        let row = |y: i64, z: i64| -> Option<usize> {
+            (y >= 0 && z >= 0 && y < ny as i64 && z < nz as i64)
+                .then(|| nx * (y as usize + ny * z as usize))
+        };
         for s in s0..s1 {
-            let a = self.order[s] as usize;
             let xa = self.pos[s];
             let ra = self.rad[s] + self.skin;
-            let excl =
-                &self.excl_partner[self.excl_start[a] as usize..self.excl_start[a + 1] as usize];
             let before = js.len();
-            let c = self.cell_of[a] as usize;
-            let scan = |t0: usize, t1: usize, js: &mut Vec<u32>| {
-                for t in t0..t1 {
-                    let cut = ra + self.rad[t];
-                    if (self.pos[t] - xa).length_squared() < cut * cut {
-                        let b = self.order[t];
-                        if excl.is_empty() || !excl.contains(&b) {
-                            js.push(b);
-                        }
+            let c = self.slot_cell[s] as usize;
+            let cx = c % nx;
+            let (cy, cz) = (((c / nx) % ny) as i64, (c / (nx * ny)) as i64);
+            // Own row: rest of the own cell, then the cell at dx = +1.
+            let own_end = self.cell_start[c + 1 + usize::from(cx + 1 < nx)] as usize;
+            self.scan(xa, ra, s + 1, own_end, js);
+            for &(dy, dz) in &FORWARD_ROWS {
+                if let Some(r0) = row(cy + dy, cz + dz) {
+                    let lo = r0 + cx.saturating_sub(1);
+                    let hi = r0 + (cx + 1).min(nx - 1);
+                    let (t0, t1) = (
+                        self.cell_start[lo] as usize,
+                        self.cell_start[hi + 1] as usize,
+                    );
+                    self.scan(xa, ra, t0, t1, js);
+                }
+            }
+            if self.any_excluded && js.len() > before {
+                let a = self.order[s] as usize;
+                let excl = &self.excl_partner
+                    [self.excl_start[a] as usize..self.excl_start[a + 1] as usize];
+                if !excl.is_empty() {
+                    let mut w = before;
+                    for r in before..js.len() {
+                        let b = js[r];
+                        js[w] = b;
+                        w += usize::from(!excl.contains(&b));
                     }
+                    js.truncate(w);
                 }
-            };
-            scan(s + 1, self.cell_start[c + 1] as usize, js);
-            let cx = (c % nx) as i64;
-            let cy = ((c / nx) % ny) as i64;
-            let cz = (c / (nx * ny)) as i64;
-            for &(dx, dy, dz) in &FORWARD {
-                let (x, y, z) = (cx + dx, cy + dy, cz + dz);
-                if x < 0 || y < 0 || x >= nx as i64 || y >= ny as i64 || z >= nz as i64 {
-                    continue;
-                }
-                let c2 = g.linear([x as usize, y as usize, z as usize]);
-                scan(
-                    self.cell_start[c2] as usize,
-                    self.cell_start[c2 + 1] as usize,
-                    js,
-                );
             }
             counts.push((js.len() - before) as u32);
         }
+    }
+
+    /// Appends the storage index of every slot `t ∈ t0..t1` within the pair cut-off
+    /// `(r_a + skin) + r_t` of the sphere at `xa` (branch-free append).
+    #[inline(always)]
+    fn scan(&self, xa: DVec3, ra: f64, t0: usize, t1: usize, js: &mut Vec<u32>) {
+        if t1 <= t0 {
+            return;
+        }
+        let base = js.len();
+        js.resize(base + (t1 - t0), 0);
+        let mut w = base;
+        for ((p, &r), &b) in self.pos[t0..t1]
+            .iter()
+            .zip(&self.rad[t0..t1])
+            .zip(&self.order[t0..t1])
+        {
+            let cut = ra + r;
+            let hit = (*p - xa).length_squared() < cut * cut;
+            js[w] = b;
+            w += usize::from(hit);
+        }
+        js.truncate(w);
     }
 }
