@@ -242,7 +242,7 @@ impl Ctx<'_> {
             *shear = DVec3::ZERO;
             return None;
         }
-        let Some(kin) = sphere_sphere(
+        let Some(kin) = ContactKinematics::sphere_sphere(
             xa, xb, ra, rb, self.m[a], self.m[b], self.v[a], self.v[b], self.w[a], self.w[b],
         ) else {
             *shear = DVec3::ZERO;
@@ -280,7 +280,7 @@ impl Ctx<'_> {
             self.walls[wi as usize]
                 .shape
                 .for_each_contact(x, r, &mut |sc: SurfaceContact| {
-                    let Some(kin) = sphere_wall(&sc, r, m, v, w) else {
+                    let Some(kin) = ContactKinematics::sphere_wall(&sc, r, m, v, w) else {
                         return;
                     };
                     let mut h = old
@@ -305,68 +305,6 @@ impl Ctx<'_> {
             }
         }
     }
-}
-
-/// Sphere–sphere contact kinematics (LIGGGHTS 3.8 `surface_model_default.h`: lever arms
-/// `r − δ/2`). Interim until `contact_hertz::ContactKinematics::sphere_sphere` lands.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn sphere_sphere(
-    xi: DVec3,
-    xj: DVec3,
-    ri: f64,
-    rj: f64,
-    mi: f64,
-    mj: f64,
-    vi: DVec3,
-    vj: DVec3,
-    wi: DVec3,
-    wj: DVec3,
-) -> Option<ContactKinematics> {
-    let d = xi - xj;
-    let dist = d.length();
-    let overlap = ri + rj - dist;
-    if !(overlap > 0.0 && dist > 0.0) {
-        return None;
-    }
-    Some(ContactKinematics {
-        normal: d / dist,
-        overlap,
-        r_eff: ri * rj / (ri + rj),
-        m_eff: mi * mj / (mi + mj),
-        v_rel: vi - vj,
-        omega_i: wi,
-        omega_j: wj,
-        lever_i: ri - 0.5 * overlap,
-        lever_j: rj - 0.5 * overlap,
-    })
-}
-
-/// Sphere–wall contact kinematics (static wall; lever arm `r − δ/2`). Interim until
-/// `contact_hertz::ContactKinematics::sphere_wall` lands.
-#[inline(always)]
-fn sphere_wall(
-    sc: &SurfaceContact,
-    r: f64,
-    m: f64,
-    v: DVec3,
-    w: DVec3,
-) -> Option<ContactKinematics> {
-    let overlap = r - sc.distance;
-    if overlap.is_nan() || overlap <= 0.0 {
-        return None;
-    }
-    Some(ContactKinematics {
-        normal: sc.normal,
-        overlap,
-        r_eff: r,
-        m_eff: m,
-        v_rel: v,
-        omega_i: w,
-        omega_j: DVec3::ZERO,
-        lever_i: r - 0.5 * overlap,
-        lever_j: 0.0,
-    })
 }
 
 /// Splits `s` at the ascending offsets `bounds` (first 0, last `s.len()`).

@@ -142,3 +142,34 @@ pub fn bits_equal(a: &[DVec3], b: &[DVec3]) -> bool {
                 .all(|(p, q)| p.to_bits() == q.to_bits())
         })
 }
+
+/// `n` spheres on a jittered simple-cubic lattice of pitch `pitch` (first centre at `r`), radius
+/// `r`, small random velocities (±`v`) and spins: with `pitch < 2 r` every neighbour pair overlaps
+/// gently (a compressed, non-explosive pack).
+pub fn lattice_pack(n: usize, r: f64, pitch: f64, v: f64, seed: u64) -> (Spheres, f64) {
+    let mut rng = Rng(seed);
+    let side = (n as f64).cbrt().ceil() as usize;
+    let mut s = Spheres::default();
+    for k in 0..n {
+        let ijk = DVec3::new(
+            (k % side) as f64,
+            ((k / side) % side) as f64,
+            (k / (side * side)) as f64,
+        );
+        let jitter = (rng.vec() - DVec3::splat(0.5)) * (0.02 * r);
+        let x = DVec3::splat(r) + ijk * pitch + jitter;
+        let vel = (rng.vec() - DVec3::splat(0.5)) * (2.0 * v);
+        let w = (rng.vec() - DVec3::splat(0.5)) * (2.0 * v / r);
+        push(
+            &mut s,
+            (k as u64 * 7919) % 1_000_003,
+            (k % 2) as u32,
+            r,
+            2500.0,
+            x,
+            vel,
+            w,
+        );
+    }
+    (s, (side - 1) as f64 * pitch + 2.0 * r)
+}

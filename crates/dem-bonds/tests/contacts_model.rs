@@ -1,0 +1,466 @@
+//! Contact model: agreement with contact-hertz's single-pair law, thread-count independence,
+//! history carry-over across rebuilds, exact restart, exclusions, wall contact.
+
+mod contacts_common;
+
+use contact_hertz::{ContactKinematics, PairCoefficients, TangentialHistory, contact_force};
+use contacts_common::*;
+use dem_bonds::contacts::ContactModel;
+use dem_bonds::spheres::Spheres;
+use geometry::Geometry;
+use glam::DVec3;
+use validation::{Check, Tolerance, assert_checks};
+
+fn run_in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool")
+        .install(f)
+}
+
+/// Two spheres colliding head-on with a tangential offset velocity and spins: the model's force
+/// and torques equal contact-hertz's single-pair result at every step (bitwise), and the
+/// normal rebound/approach speed ratio is the restitution coefficient (REFERENCES A2, 2 %).
+#[test]
+fn two_sphere_collision_matches_single_pair_law() {
+    let mat = deck_material();
+    let r = 1.5e-3;
+    let rho = 2500.0;
+    let dt = 1e-6;
+    let v0 = 0.5;
+    let mut s = Spheres::default();
+    let wa = DVec3::new(0.0, 30.0, 5.0);
+    let wb = DVec3::new(10.0, 0.0, -20.0);
+    push(
+        &mut s,
+        11,
+        0,
+        r,
+        rho,
+        DVec3::new(-1.1 * r, 0.0, 0.0),
+        DVec3::new(v0, 0.01, 0.0),
+        wa,
+    );
+    push(
+        &mut s,
+        4,
+        0,
+        r,
+        rho,
+        DVec3::new(1.1 * r, 0.0, 0.0),
+        DVec3::new(-v0, 0.0, 0.0),
+        wb,
+    );
+    let mut model = ContactModel::new(vec![mat], Geometry::default(), mat, 1e-4);
+    let coef = PairCoefficients::new(&mat, &mat);
+    let mut hist = TangentialHistory::default();
+    let mut steps_in_contact = 0;
+    let mut max_force_err: f64 = 0.0;
+    for _ in 0..20_000 {
+        // Reference: the single-pair law on the same state, sphere 0 as i.
+        let kin = ContactKinematics::sphere_sphere(
+            s.position[0],
+            s.position[1],
+            s.radius[0],
+            s.radius[1],
+            s.mass[0],
+            s.mass[1],
+            s.velocity[0],
+            s.velocity[1],
+            s.omega[0],
+            s.omega[1],
+        );
+        let reference = kin.map(|k| contact_force(&coef, &k, &mut hist, dt));
+        if reference.is_none() {
+            hist = TangentialHistory::default();
+        }
+        let stats = step(&mut model, &mut s, dt, DVec3::ZERO);
+        match reference {
+            Some(cf) => {
+                steps_in_contact += 1;
+                assert_eq!(stats.pair_contacts, 1);
+                let err = (s.force[0] - cf.force_i).length()
+                    + (s.force[1] + cf.force_i).length()
+                    + (s.torque[0] - cf.torque_i).length() * 1e3
+                    + (s.torque[1] - cf.torque_j).length() * 1e3;
+                max_force_err = max_force_err.max(err / cf.force_i.length());
+            }
+            None => assert_eq!(stats.pair_contacts, 0),
+        }
+        if steps_in_contact > 0 && reference.is_none() {
+            break;
+        }
+    }
+    let vn_out = (s.velocity[1].x - s.velocity[0].x).abs();
+    assert_checks(&[
+        Check::new(
+            "contacts: two-sphere collision",
+            "model vs single-pair law, relative force/torque difference",
+            0.0,
+            max_force_err,
+            Tolerance::Absolute(1e-14),
+        ),
+        Check::new(
+            "contacts: two-sphere collision",
+            "steps in contact (resolution)",
+            50.0,
+            steps_in_contact as f64,
+            Tolerance::AtLeast,
+        ),
+        Check::new(
+            "A2 restitution via the contact model",
+            "rebound / approach normal speed",
+            mat.restitution,
+            vn_out / (2.0 * v0),
+            Tolerance::Relative(0.02),
+        ),
+    ]);
+}
+
+/// A dense mixed-material pack in an open box of planes: 1 and 2 threads give bitwise equal
+/// forces, torques and trajectories over many steps (with rebuilds).
+#[test]
+fn one_and_two_threads_bitwise_equal() {
+    let mats = vec![deck_material(), second_material()];
+    let wall = second_material();
+    let run = |threads: usize| {
+        run_in_pool(threads, || {
+            let mut s = random_pack(3000, 0.03, 1.0e-3, 42);
+            let mut model = ContactModel::new(mats.clone(), open_box(0.03), wall, 2e-4);
+            let excl: Vec<(u64, u64)> = (0..200).map(|k| (s.id[2 * k], s.id[2 * k + 1])).collect();
+            model.set_excluded_pairs(&excl);
+            let mut rebuilds = 0;
+            let mut contacts = 0;
+            let mut wall_contacts = 0;
+            for _ in 0..300 {
+                let st = step(&mut model, &mut s, 2e-6, DVec3::new(0.0, 0.0, -9.81));
+                rebuilds += st.rebuilt as usize;
+                contacts = st.pair_contacts;
+                wall_contacts = st.wall_contacts;
+            }
+            (s, rebuilds, contacts, wall_contacts)
+        })
+    };
+    let (a, rebuilds, contacts, wall_contacts) = run(1);
+    let (b, ..) = run(2);
+    assert!(rebuilds >= 2, "test must cover rebuilds, got {rebuilds}");
+    assert!(
+        contacts > 1000,
+        "test must cover many pair contacts, got {contacts}"
+    );
+    assert!(
+        wall_contacts > 20,
+        "test must cover wall contacts, got {wall_contacts}"
+    );
+    assert!(
+        bits_equal(&a.force, &b.force),
+        "forces differ between 1 and 2 threads"
+    );
+    assert!(
+        bits_equal(&a.torque, &b.torque),
+        "torques differ between 1 and 2 threads"
+    );
+    assert!(
+        bits_equal(&a.position, &b.position),
+        "positions differ between 1 and 2 threads"
+    );
+    assert!(
+        bits_equal(&a.omega, &b.omega),
+        "spins differ between 1 and 2 threads"
+    );
+}
+
+/// Forcing a neighbour-list rebuild mid-run carries the histories over: forces and histories
+/// agree with the run without the forced rebuild to rounding (the sums are reordered), while
+/// dropping the histories would change the tangential forces at O(1). A gently compressed
+/// lattice pack, so that the reference run does not rebuild at that step.
+#[test]
+fn history_survives_forced_rebuild() {
+    let mats = vec![deck_material(), second_material()];
+    let setup = || {
+        let (s, l) = lattice_pack(1728, 1.0e-3, 1.97e-3, 0.02, 7);
+        let model = ContactModel::new(mats.clone(), open_box(l), deck_material(), 3e-4);
+        (s, model)
+    };
+    let dt = 2e-6;
+    let g = DVec3::new(0.0, 0.0, -9.81);
+    let (mut sa, mut ma) = setup();
+    let (mut sb, mut mb) = setup();
+    for _ in 0..100 {
+        step(&mut ma, &mut sa, dt, g);
+        step(&mut mb, &mut sb, dt, g);
+    }
+    let builds_before = mb.neighbor().builds();
+    mb.invalidate();
+    let st_b = step(&mut mb, &mut sb, dt, g);
+    let st_a = step(&mut ma, &mut sa, dt, g);
+    assert!(st_b.rebuilt && mb.neighbor().builds() == builds_before + 1);
+    assert!(
+        !st_a.rebuilt,
+        "reference run must not rebuild at the forced step"
+    );
+    assert_eq!(
+        ma.neighbor().builds(),
+        1,
+        "reference run must keep its first list"
+    );
+    let ha = ma.export_state();
+    let hb = mb.export_state();
+    assert!(
+        ha.pairs.len() > 2000,
+        "too few histories: {}",
+        ha.pairs.len()
+    );
+    assert!(
+        ha.walls.len() > 100,
+        "too few wall histories: {}",
+        ha.walls.len()
+    );
+    assert_eq!(st_a.pair_contacts, st_b.pair_contacts);
+    assert_eq!(
+        ha.pairs.len(),
+        hb.pairs.len(),
+        "history count changed by the rebuild"
+    );
+    assert_eq!(
+        ha.walls.len(),
+        hb.walls.len(),
+        "wall history count changed by the rebuild"
+    );
+    let mut max_hist_err: f64 = 0.0;
+    let mut max_shear: f64 = 0.0;
+    for (x, y) in ha.pairs.iter().zip(&hb.pairs) {
+        assert_eq!((x.i, x.j), (y.i, y.j));
+        max_hist_err = max_hist_err.max((x.history.shear - y.history.shear).length());
+        max_shear = max_shear.max(x.history.shear.length());
+    }
+    let mut max_wall_err: f64 = 0.0;
+    let mut max_wall_shear: f64 = 0.0;
+    for (x, y) in ha.walls.iter().zip(&hb.walls) {
+        assert_eq!((x.sphere, x.wall, x.feature), (y.sphere, y.wall, y.feature));
+        max_wall_err = max_wall_err.max((x.history.shear - y.history.shear).length());
+        max_wall_shear = max_wall_shear.max(x.history.shear.length());
+    }
+    let f_scale = sa.force.iter().map(|f| f.length()).fold(0.0, f64::max);
+    let max_force_err = sa
+        .force
+        .iter()
+        .zip(&sb.force)
+        .map(|(x, y)| (*x - *y).length())
+        .fold(0.0, f64::max);
+    assert_checks(&[
+        Check::new(
+            "contacts: forced rebuild",
+            "max pair history difference / max shear",
+            0.0,
+            max_hist_err / max_shear,
+            Tolerance::Absolute(1e-9),
+        ),
+        Check::new(
+            "contacts: forced rebuild",
+            "max wall history difference / max shear",
+            0.0,
+            max_wall_err / max_wall_shear,
+            Tolerance::Absolute(1e-9),
+        ),
+        Check::new(
+            "contacts: forced rebuild",
+            "max force difference / max force",
+            0.0,
+            max_force_err / f_scale,
+            Tolerance::Absolute(1e-9),
+        ),
+    ]);
+}
+
+/// Export → import into a fresh model continues bitwise identically to the uninterrupted run.
+#[test]
+fn exact_restart_from_exported_state() {
+    let mats = vec![deck_material(), second_material()];
+    let dt = 2e-6;
+    let g = DVec3::new(0.0, 0.0, -9.81);
+    let mut s = random_pack(1200, 0.022, 1.0e-3, 3);
+    let mut model = ContactModel::new(mats.clone(), open_box(0.022), deck_material(), 2e-4);
+    for _ in 0..150 {
+        step(&mut model, &mut s, dt, g);
+    }
+    let state = model.export_state();
+    assert!(!state.pairs.is_empty() && !state.walls.is_empty());
+    let mut s2 = s.clone();
+    let mut model2 = ContactModel::new(mats, open_box(0.022), deck_material(), 2e-4);
+    model2.import_state(&state, &s2).expect("import");
+    assert_eq!(
+        model2.export_state(),
+        state,
+        "re-export differs from the imported state"
+    );
+    let mut rebuilt = 0;
+    for _ in 0..200 {
+        let a = step(&mut model, &mut s, dt, g);
+        let b = step(&mut model2, &mut s2, dt, g);
+        assert_eq!(
+            a.rebuilt, b.rebuilt,
+            "restarted run rebuilds at a different step"
+        );
+        rebuilt += a.rebuilt as usize;
+    }
+    assert!(rebuilt >= 1, "restart test must cover a rebuild");
+    assert!(
+        bits_equal(&s.position, &s2.position),
+        "restart not exact (positions)"
+    );
+    assert!(bits_equal(&s.omega, &s2.omega), "restart not exact (spins)");
+    // Bad state: an unknown sphere.
+    let mut bad = state.clone();
+    bad.reference[0].0 = 99_999_999;
+    assert!(model2.import_state(&bad, &s2).is_err());
+}
+
+/// Excluded (bonded) pairs feel no contact force even when overlapping.
+#[test]
+fn excluded_pairs_feel_no_contact() {
+    let mat = deck_material();
+    let r = 1e-3;
+    let mut s = Spheres::default();
+    push(
+        &mut s,
+        1,
+        0,
+        r,
+        2500.0,
+        DVec3::ZERO,
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    push(
+        &mut s,
+        2,
+        0,
+        r,
+        2500.0,
+        DVec3::new(1.9 * r, 0.0, 0.0),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    push(
+        &mut s,
+        3,
+        0,
+        r,
+        2500.0,
+        DVec3::new(-1.9 * r, 0.0, 0.0),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    let mut model = ContactModel::new(vec![mat], Geometry::default(), mat, 1e-4);
+    model.set_excluded_pairs(&[(2, 1)]);
+    let mut f = vec![DVec3::ZERO; 3];
+    let mut t = vec![DVec3::ZERO; 3];
+    let st = model.accumulate(&s, 1e-6, &mut f, &mut t);
+    assert_eq!(
+        st.pair_contacts, 1,
+        "only the non-excluded pair 1-3 touches"
+    );
+    assert_eq!(
+        f[1],
+        DVec3::ZERO,
+        "excluded sphere 2 got a force {:?}",
+        f[1]
+    );
+    assert!(f[0].x > 0.0 && f[2].x < 0.0, "pair 1-3 must repel: {f:?}");
+}
+
+/// A sphere settling on the floor under gravity comes to rest at the static Hertz overlap
+/// `δ = (3 m g / (4 E* √R))^(2/3)` (wall as R → ∞, m → ∞), within 1 %.
+#[test]
+fn sphere_rests_at_static_hertz_overlap_on_wall() {
+    let mat = deck_material();
+    let r = 1.5e-3;
+    let g = 9.81;
+    let mut s = Spheres::default();
+    push(
+        &mut s,
+        1,
+        0,
+        r,
+        2500.0,
+        DVec3::new(0.05, 0.05, r),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    let mut model = ContactModel::new(vec![mat], open_box(0.1), mat, 6e-4);
+    for _ in 0..40_000 {
+        step(&mut model, &mut s, 1e-5, DVec3::new(0.0, 0.0, -g));
+    }
+    let e_star = PairCoefficients::new(&mat, &mat).e_star;
+    let delta = (3.0 * s.mass[0] * g / (4.0 * e_star * r.sqrt())).powf(2.0 / 3.0);
+    assert_checks(&[Check::new(
+        "contacts: sphere at rest on a plane",
+        "static overlap (m)",
+        delta,
+        r - s.position[0].z,
+        Tolerance::Relative(0.01),
+    )]);
+}
+
+/// Permuting the storage order of the spheres permutes the results and changes no bit
+/// (the neighbour list orders by cell and id; DESIGN §2, REFERENCES B7).
+#[test]
+fn results_independent_of_storage_order() {
+    let mats = vec![deck_material(), second_material()];
+    let dt = 2e-6;
+    let g = DVec3::new(0.0, 0.0, -9.81);
+    let s0 = random_pack(1500, 0.025, 1.0e-3, 11);
+    let n = s0.len();
+    // A fixed pseudo-random permutation.
+    let mut perm: Vec<usize> = (0..n).collect();
+    let mut rng = Rng(5);
+    for k in (1..n).rev() {
+        let j = (rng.next() * (k + 1) as f64) as usize;
+        perm.swap(k, j.min(k));
+    }
+    let permuted = |s: &Spheres| {
+        let mut p = Spheres::default();
+        for &k in &perm {
+            push(
+                &mut p,
+                s.id[k],
+                s.material[k],
+                s.radius[k],
+                2500.0,
+                s.position[k],
+                s.velocity[k],
+                s.omega[k],
+            );
+            let last = p.len() - 1;
+            p.mass[last] = s.mass[k];
+            p.inertia[last] = s.inertia[k];
+        }
+        p
+    };
+    let mut sa = s0.clone();
+    let mut sb = permuted(&s0);
+    let mut ma = ContactModel::new(mats.clone(), open_box(0.025), deck_material(), 2e-4);
+    let mut mb = ContactModel::new(mats, open_box(0.025), deck_material(), 2e-4);
+    let mut rebuilds = 0;
+    for _ in 0..200 {
+        rebuilds += step(&mut ma, &mut sa, dt, g).rebuilt as usize;
+        step(&mut mb, &mut sb, dt, g);
+    }
+    assert!(rebuilds >= 2, "test must cover rebuilds, got {rebuilds}");
+    let back = permuted(&sa);
+    assert!(
+        bits_equal(&back.position, &sb.position),
+        "positions depend on storage order"
+    );
+    assert!(
+        bits_equal(&back.omega, &sb.omega),
+        "spins depend on storage order"
+    );
+    assert_eq!(
+        ma.export_state().pairs,
+        mb.export_state().pairs,
+        "histories depend on storage order"
+    );
+}
