@@ -1,13 +1,15 @@
 //! Structure-of-arrays sphere storage with stable ids (DESIGN §2).
 
 use glam::{DQuat, DVec3};
+use serde::{Deserialize, Serialize};
 
 /// Stable sphere identifier: never reused, independent of storage order.
 pub type SphereId = u64;
 
 /// Which degrees of freedom of a sphere are held fixed (clamps for cantilever tests, fixed
 /// anchors).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Fixity {
     /// Translation held (velocity kept at its current value, normally zero).
     pub translation: bool,
@@ -50,6 +52,29 @@ pub struct Spheres {
     pub fixity: Vec<Fixity>,
 }
 
+/// One sphere's initial data, for [`Spheres::push`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewSphere {
+    /// Stable id.
+    pub id: SphereId,
+    /// Rod index (`u32::MAX` for a free sphere).
+    pub rod: u32,
+    /// Material index.
+    pub material: u32,
+    /// Radius (m).
+    pub radius: f64,
+    /// Density (kg/m³): mass (4/3) π r³ ρ, inertia (2/5) m r².
+    pub density: f64,
+    /// Centre (m).
+    pub position: DVec3,
+    /// Velocity (m/s).
+    pub velocity: DVec3,
+    /// Angular velocity (rad/s).
+    pub omega: DVec3,
+    /// Held degrees of freedom.
+    pub fixity: Fixity,
+}
+
 impl Spheres {
     /// Number of spheres.
     pub fn len(&self) -> usize {
@@ -59,5 +84,50 @@ impl Spheres {
     /// True when there are no spheres.
     pub fn is_empty(&self) -> bool {
         self.id.is_empty()
+    }
+
+    /// Appends a sphere at rest orientation with zero loads; mass `(4/3) π r³ ρ` and
+    /// isotropic inertia `(2/5) m r²` (solid sphere, DESIGN §3).
+    pub fn push(&mut self, s: NewSphere) {
+        let mass = 4.0 / 3.0 * std::f64::consts::PI * s.radius.powi(3) * s.density;
+        self.id.push(s.id);
+        self.rod.push(s.rod);
+        self.material.push(s.material);
+        self.radius.push(s.radius);
+        self.mass.push(mass);
+        self.inertia.push(0.4 * mass * s.radius * s.radius);
+        self.position.push(s.position);
+        self.velocity.push(s.velocity);
+        self.omega.push(s.omega);
+        self.orientation.push(DQuat::IDENTITY);
+        self.force.push(DVec3::ZERO);
+        self.torque.push(DVec3::ZERO);
+        self.external_force.push(DVec3::ZERO);
+        self.external_torque.push(DVec3::ZERO);
+        self.fixity.push(s.fixity);
+    }
+
+    /// Reorders the storage: afterwards slot `j` holds the sphere that was in slot `order[j]`.
+    /// `order` must be a permutation of `0..len()` (checked by the caller).
+    pub fn permute(&mut self, order: &[usize]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            let permuted: Vec<T> = order.iter().map(|&k| v[k]).collect();
+            *v = permuted;
+        }
+        apply(&mut self.id, order);
+        apply(&mut self.rod, order);
+        apply(&mut self.material, order);
+        apply(&mut self.radius, order);
+        apply(&mut self.mass, order);
+        apply(&mut self.inertia, order);
+        apply(&mut self.position, order);
+        apply(&mut self.velocity, order);
+        apply(&mut self.omega, order);
+        apply(&mut self.orientation, order);
+        apply(&mut self.force, order);
+        apply(&mut self.torque, order);
+        apply(&mut self.external_force, order);
+        apply(&mut self.external_torque, order);
+        apply(&mut self.fixity, order);
     }
 }

@@ -1,1 +1,1124 @@
-//! TODO(D1)
+//! The DEM system: spheres, bonds, contacts and the velocity-Verlet integrator (seed eq 9,
+//! DESIGN §3).
+//!
+//! # Step
+//!
+//! One [`DemSystem::step`] of length Δt (velocity Verlet, translation and rotation):
+//!
+//! 1. half kick `v += F/m Δt/2`, `ω += T/I Δt/2` (isotropic inertia `(2/5) m r²`; held degrees
+//!    of freedom keep their velocity), drift `x += v Δt`, orientation `q ← exp(ω Δt) q`
+//!    (exact rotation by the half-step ω, renormalised);
+//! 2. forces at `x(t+Δt)` with the half-step velocities: bonds (each bond independently,
+//!    [`crate::bonds::evaluate`], increments over Δt), gathered per sphere in bond order; then
+//!    contacts (`ContactModel::accumulate`); then the external loads and gravity
+//!    (`F_b = m g`), summed per sphere in that fixed order;
+//! 3. second half kick with the new forces;
+//! 4. stability check: every position, velocity and angular velocity finite and every speed
+//!    `|v|` and `|ω| r_p` below the bound (`max_speed`, default `0.5 r_min/Δt`: a sphere that
+//!    moves half its radius per step resolves no contact); otherwise [`DemError::Unstable`]
+//!    names the sphere and its dominant force channel.
+//!
+//! External loads are held constant over a step: [`DemSystem::set_external_loads`] updates
+//! the stored total force at once, so both half kicks of the next step use the new loads.
+//!
+//! # Determinism
+//!
+//! Each loop computes per element (bond, or sphere) from the previous stage's arrays and
+//! sums per sphere in a fixed order (bonds sorted by id pair), so results are bitwise equal
+//! for 1 and N rayon threads and independent of the storage order of the spheres (as long
+//! as the contact model sums in an id-defined order too).
+
+use glam::{DQuat, DVec3};
+use serde::{Deserialize, Serialize};
+
+use crate::bonds::{Bond, BondEnd, BondLoads, BondParams, BondState, EndMass, evaluate};
+use crate::contacts::{ContactModel, ContactStats};
+use crate::error::{DemError, ForceChannel, Owner, fmt_vec};
+use crate::material::{RodMaterial, validate_contact_material};
+use crate::par;
+use crate::rod::{FreeSphereSpec, RodSpec, sample_centreline};
+use crate::spheres::{Fixity, NewSphere, SphereId, Spheres};
+use crate::timestep::{
+    Criterion, CriterionLimit, RAYLEIGH_FRACTION, TimeStepReport, bond_limits, rayleigh_time,
+};
+
+fn default_true() -> bool {
+    true
+}
+
+/// Configuration of a DEM system.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DemConfig {
+    /// Lower corner of the domain box (m); every sphere must start entirely inside the box.
+    pub domain_min: DVec3,
+    /// Upper corner of the domain box (m).
+    pub domain_max: DVec3,
+    /// Body-force acceleration g (m/s²), F_b = m g in eq 9; zero to neglect it (as the seed).
+    #[serde(default)]
+    pub gravity: DVec3,
+    /// Time step Δt (s).
+    pub dt: f64,
+    /// Accept a Δt above the stability limit ([`crate::timestep`]).
+    #[serde(default)]
+    pub allow_unstable_dt: bool,
+    /// Verlet skin of the contact neighbour list (m), ≥ 0.
+    pub skin: f64,
+    /// Static walls.
+    #[serde(default)]
+    pub walls: geometry::Geometry,
+    /// Contact material of the walls.
+    pub wall_material: contact_hertz::Material,
+    /// Compute contacts (false: bonds, loads and gravity only, e.g. an isolated rod).
+    #[serde(default = "default_true")]
+    pub contacts: bool,
+    /// Speed bound of the stability check (m/s); default `0.5 r_min / Δt`.
+    #[serde(default)]
+    pub max_speed: Option<f64>,
+}
+
+/// Energies of the system (J). Contact elastic energy is not included.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct EnergyReport {
+    /// Σ ½ m v².
+    pub translational: f64,
+    /// Σ ½ I ω².
+    pub rotational: f64,
+    /// Σ over intact bonds of the elastic energy ([`crate::bonds::BondParams::elastic_energy`]).
+    pub bond_elastic: f64,
+    /// Gravitational potential Σ −m g·x (zero at the origin).
+    pub gravitational: f64,
+}
+
+impl EnergyReport {
+    /// Kinetic energy (translational + rotational).
+    pub fn kinetic(&self) -> f64 {
+        self.translational + self.rotational
+    }
+
+    /// Sum of all terms.
+    pub fn total(&self) -> f64 {
+        self.translational + self.rotational + self.bond_elastic + self.gravitational
+    }
+}
+
+/// What one call of [`DemSystem::step`] / [`DemSystem::advance`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepStats {
+    /// Contact statistics of the last force evaluation (`None` with contacts off).
+    pub contacts: Option<ContactStats>,
+    /// Bonds broken during the call.
+    pub bonds_broken: usize,
+}
+
+/// One rod of the system: its spheres have ids `first_id .. first_id + spheres`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RodInfo {
+    /// Id of the first sphere (sphere 0 along the centreline).
+    pub first_id: SphereId,
+    /// Number of spheres N.
+    pub spheres: usize,
+    /// Material index.
+    pub material: usize,
+}
+
+impl RodInfo {
+    /// Id of sphere `k` along the rod.
+    pub fn id(&self, k: usize) -> SphereId {
+        self.first_id + k as SphereId
+    }
+}
+
+/// Per-sphere list of incident bonds (CSR), in bond order.
+#[derive(Debug, Clone, Default)]
+struct Incidence {
+    offsets: Vec<usize>,
+    entries: Vec<(usize, bool)>,
+}
+
+impl Incidence {
+    fn build(n: usize, bonds: &[Bond]) -> Self {
+        let mut count = vec![0usize; n + 1];
+        for b in bonds {
+            count[b.ia + 1] += 1;
+            count[b.ib + 1] += 1;
+        }
+        for k in 0..n {
+            count[k + 1] += count[k];
+        }
+        let mut fill = count.clone();
+        let mut entries = vec![(0usize, false); count[n]];
+        for (bi, b) in bonds.iter().enumerate() {
+            entries[fill[b.ia]] = (bi, true);
+            fill[b.ia] += 1;
+            entries[fill[b.ib]] = (bi, false);
+            fill[b.ib] += 1;
+        }
+        Self {
+            offsets: count,
+            entries,
+        }
+    }
+
+    fn of(&self, k: usize) -> &[(usize, bool)] {
+        &self.entries[self.offsets[k]..self.offsets[k + 1]]
+    }
+}
+
+/// Spheres, bonds and rods built from specs (shared by [`DemSystem::new`] and
+/// [`estimate_time_step`]).
+struct Built {
+    spheres: Spheres,
+    bonds: Vec<Bond>,
+    rods: Vec<RodInfo>,
+    owners: Vec<Owner>,
+}
+
+fn build(
+    materials: &[RodMaterial],
+    rods: &[RodSpec],
+    free: &[FreeSphereSpec],
+) -> Result<Built, DemError> {
+    for (k, m) in materials.iter().enumerate() {
+        m.validate(k)?;
+    }
+    let mut spheres = Spheres::default();
+    let mut bonds = Vec::new();
+    let mut infos = Vec::with_capacity(rods.len());
+    let mut owners = Vec::new();
+    let mut next_id: SphereId = 0;
+    for (ri, rod) in rods.iter().enumerate() {
+        let rod_err = |field: &str, value: String, reason: String| DemError::InvalidRod {
+            rod: ri,
+            field: field.to_string(),
+            value,
+            reason,
+        };
+        let Some(mat) = materials.get(rod.material) else {
+            return Err(rod_err(
+                "material",
+                rod.material.to_string(),
+                format!("no such material (table has {})", materials.len()),
+            ));
+        };
+        if !(rod.radius.is_finite() && rod.radius > 0.0) {
+            return Err(rod_err(
+                "radius",
+                format!("{:e}", rod.radius),
+                "must be finite and > 0".into(),
+            ));
+        }
+        for (field, v) in [
+            ("velocity", rod.velocity),
+            ("angular_velocity", rod.angular_velocity),
+        ] {
+            if !v.is_finite() {
+                return Err(rod_err(field, fmt_vec(v), "must be finite".into()));
+            }
+        }
+        let centres = sample_centreline(&rod.centreline, rod.radius)
+            .map_err(|(f, v, r)| rod_err(&f, v, r))?;
+        let n = centres.len();
+        if let Some(&c) = rod.clamped.iter().find(|&&c| c >= n) {
+            return Err(rod_err(
+                "clamped",
+                c.to_string(),
+                format!("index beyond the rod's {n} spheres"),
+            ));
+        }
+        let com = centres.iter().copied().sum::<DVec3>() / n as f64;
+        let first = spheres.len();
+        let first_id = next_id;
+        for (k, &x) in centres.iter().enumerate() {
+            let held = rod.clamped.contains(&k);
+            let (velocity, omega) = if held {
+                (DVec3::ZERO, DVec3::ZERO)
+            } else {
+                (
+                    rod.velocity + rod.angular_velocity.cross(x - com),
+                    rod.angular_velocity,
+                )
+            };
+            spheres.push(NewSphere {
+                id: next_id,
+                rod: ri as u32,
+                material: rod.material as u32,
+                radius: rod.radius,
+                density: mat.density,
+                position: x,
+                velocity,
+                omega,
+                fixity: Fixity {
+                    translation: held,
+                    rotation: held,
+                },
+            });
+            owners.push(Owner::Rod {
+                rod: ri as u32,
+                index: k as u32,
+            });
+            next_id += 1;
+        }
+        for k in 0..n.saturating_sub(1) {
+            let (ia, ib) = (first + k, first + k + 1);
+            let d = spheres.position[ia] - spheres.position[ib];
+            let rest = d.length();
+            if rest.is_nan() || rest <= 0.0 {
+                return Err(rod_err(
+                    "centreline",
+                    format!("spheres {k} and {} coincide", k + 1),
+                    "bonded spheres need a positive distance".into(),
+                ));
+            }
+            let end = |i: usize| EndMass {
+                radius: spheres.radius[i],
+                mass: spheres.mass[i],
+                inertia: spheres.inertia[i],
+            };
+            bonds.push(Bond {
+                a: spheres.id[ia],
+                b: spheres.id[ib],
+                rod: ri as u32,
+                params: BondParams::new(mat, end(ia), end(ib), rest),
+                state: BondState::new(d / rest),
+                loads: BondLoads::default(),
+                broken: false,
+                ia,
+                ib,
+            });
+        }
+        infos.push(RodInfo {
+            first_id,
+            spheres: n,
+            material: rod.material,
+        });
+    }
+    for (fi, f) in free.iter().enumerate() {
+        let err = |field: &str, value: String, reason: &str| DemError::InvalidSphere {
+            index: fi,
+            field: field.to_string(),
+            value,
+            reason: reason.to_string(),
+        };
+        let Some(mat) = materials.get(f.material) else {
+            return Err(err("material", f.material.to_string(), "no such material"));
+        };
+        if !(f.radius.is_finite() && f.radius > 0.0) {
+            return Err(err(
+                "radius",
+                format!("{:e}", f.radius),
+                "must be finite and > 0",
+            ));
+        }
+        for (field, v) in [
+            ("position", f.position),
+            ("velocity", f.velocity),
+            ("omega", f.omega),
+        ] {
+            if !v.is_finite() {
+                return Err(err(field, fmt_vec(v), "must be finite"));
+            }
+        }
+        spheres.push(NewSphere {
+            id: next_id,
+            rod: u32::MAX,
+            material: f.material as u32,
+            radius: f.radius,
+            density: mat.density,
+            position: f.position,
+            velocity: if f.fixity.translation {
+                DVec3::ZERO
+            } else {
+                f.velocity
+            },
+            omega: if f.fixity.rotation {
+                DVec3::ZERO
+            } else {
+                f.omega
+            },
+            fixity: f.fixity,
+        });
+        owners.push(Owner::Free { index: fi as u32 });
+        next_id += 1;
+    }
+    Ok(Built {
+        spheres,
+        bonds,
+        rods: infos,
+        owners,
+    })
+}
+
+fn time_step_report(
+    materials: &[RodMaterial],
+    spheres: &Spheres,
+    bonds: &[Bond],
+) -> TimeStepReport {
+    let mut rayleigh = CriterionLimit {
+        criterion: Criterion::Rayleigh,
+        limit: f64::INFINITY,
+        detail: "no spheres".into(),
+    };
+    for k in 0..spheres.len() {
+        let m = &materials[spheres.material[k] as usize];
+        let dt = RAYLEIGH_FRACTION
+            * rayleigh_time(
+                spheres.radius[k],
+                m.density,
+                m.contact_shear_modulus(),
+                m.contact.poisson_ratio,
+            );
+        if dt < rayleigh.limit {
+            rayleigh.limit = dt;
+            rayleigh.detail = format!(
+                "sphere {} (material {}, r_p = {:e} m, contact G = {:e} Pa)",
+                spheres.id[k],
+                spheres.material[k],
+                spheres.radius[k],
+                m.contact_shear_modulus()
+            );
+        }
+    }
+    let kinds = [
+        Criterion::BondAxial,
+        Criterion::BondShearBending,
+        Criterion::BondTorsion,
+    ];
+    let mut bond = kinds.map(|c| CriterionLimit {
+        criterion: c,
+        limit: f64::INFINITY,
+        detail: "no bonds".into(),
+    });
+    for b in bonds {
+        let s = spheres;
+        let lim = bond_limits(
+            &b.params,
+            s.mass[b.ia],
+            s.inertia[b.ia],
+            s.mass[b.ib],
+            s.inertia[b.ib],
+        );
+        for (c, l) in bond.iter_mut().zip(lim) {
+            if l < c.limit {
+                c.limit = l;
+                c.detail = format!(
+                    "bond ({}, {}) of rod {} (beta = {})",
+                    b.a, b.b, b.rod, b.params.beta
+                );
+            }
+        }
+    }
+    let mut criteria = vec![rayleigh];
+    criteria.extend(bond);
+    let mut best = 0;
+    for (k, c) in criteria.iter().enumerate() {
+        if c.limit < criteria[best].limit {
+            best = k;
+        }
+    }
+    TimeStepReport {
+        limit: criteria[best].limit,
+        limiting: criteria[best].criterion,
+        criteria,
+    }
+}
+
+/// The time-step criteria for a system that would be built from these specs, without
+/// building it (to choose Δt as a fraction of the limit before [`DemSystem::new`]).
+pub fn estimate_time_step(
+    materials: &[RodMaterial],
+    rods: &[RodSpec],
+    free_spheres: &[FreeSphereSpec],
+) -> Result<TimeStepReport, DemError> {
+    let b = build(materials, rods, free_spheres)?;
+    Ok(time_step_report(materials, &b.spheres, &b.bonds))
+}
+
+fn validate_config(c: &DemConfig) -> Result<(), DemError> {
+    let err = |field: &str, value: String, reason: &str| DemError::InvalidConfig {
+        field: field.to_string(),
+        value,
+        reason: reason.to_string(),
+    };
+    for (axis, a, b) in [
+        ("x", c.domain_min.x, c.domain_max.x),
+        ("y", c.domain_min.y, c.domain_max.y),
+        ("z", c.domain_min.z, c.domain_max.z),
+    ] {
+        if !a.is_finite() {
+            return Err(err(
+                &format!("domain_min.{axis}"),
+                a.to_string(),
+                "must be finite",
+            ));
+        }
+        if !(b.is_finite() && b > a) {
+            return Err(err(
+                &format!("domain_max.{axis}"),
+                b.to_string(),
+                "must be finite and greater than domain_min",
+            ));
+        }
+    }
+    if !c.gravity.is_finite() {
+        return Err(err("gravity", fmt_vec(c.gravity), "must be finite"));
+    }
+    if !(c.dt.is_finite() && c.dt > 0.0) {
+        return Err(err("dt", c.dt.to_string(), "must be finite and > 0"));
+    }
+    if !(c.skin.is_finite() && c.skin >= 0.0) {
+        return Err(err("skin", c.skin.to_string(), "must be finite and >= 0"));
+    }
+    if let Some(v) = c.max_speed {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(err("max_speed", v.to_string(), "must be finite and > 0"));
+        }
+    }
+    validate_contact_material(&c.wall_material)
+        .map_err(|(f, v, r)| err(&format!("wall_material.{f}"), v.to_string(), r))?;
+    c.walls
+        .validate()
+        .map_err(|e| err("walls", "(see message)".into(), &e.to_string()))?;
+    Ok(())
+}
+
+/// The bonded-sphere DEM system.
+#[derive(Debug, Clone)]
+pub struct DemSystem {
+    config: DemConfig,
+    materials: Vec<RodMaterial>,
+    spheres: Spheres,
+    bonds: Vec<Bond>,
+    rods: Vec<RodInfo>,
+    owners_by_id: Vec<Owner>,
+    id_to_index: Vec<usize>,
+    incidence: Incidence,
+    contacts: Option<ContactModel>,
+    bond_force: Vec<DVec3>,
+    bond_torque: Vec<DVec3>,
+    contact_force: Vec<DVec3>,
+    contact_torque: Vec<DVec3>,
+    last_contacts: Option<ContactStats>,
+    report: TimeStepReport,
+    max_speed: f64,
+    breakable: bool,
+    intact_cache: usize,
+    time: f64,
+    steps: u64,
+}
+
+impl DemSystem {
+    /// Builds and validates a system: rods (ids assigned rod by rod, along each centreline,
+    /// then the free spheres), bonds between neighbours of each rod, the contact model with
+    /// the bonded pairs excluded, the time-step report (Δt checked against it) and the forces
+    /// of the initial state.
+    pub fn new(
+        config: DemConfig,
+        materials: Vec<RodMaterial>,
+        rods: &[RodSpec],
+        free_spheres: &[FreeSphereSpec],
+    ) -> Result<Self, DemError> {
+        validate_config(&config)?;
+        let Built {
+            spheres,
+            bonds,
+            rods: infos,
+            owners,
+        } = build(&materials, rods, free_spheres)?;
+        // Domain.
+        for (k, owner) in owners.iter().enumerate() {
+            let (x, r) = (spheres.position[k], spheres.radius[k]);
+            let lo = x - DVec3::splat(r);
+            let hi = x + DVec3::splat(r);
+            if lo.cmplt(config.domain_min).any() || hi.cmpgt(config.domain_max).any() {
+                return Err(DemError::OutsideDomain {
+                    id: spheres.id[k],
+                    owner: *owner,
+                    position: x,
+                    radius: r,
+                    min: config.domain_min,
+                    max: config.domain_max,
+                });
+            }
+        }
+        check_overlaps(&spheres, &bonds, &owners)?;
+        let report = time_step_report(&materials, &spheres, &bonds);
+        if config.dt > report.limit && !config.allow_unstable_dt {
+            return Err(DemError::TimeStepTooLarge {
+                dt: config.dt,
+                limit: report.limit,
+                criterion: report.limiting,
+            });
+        }
+        let r_min = spheres.radius.iter().copied().fold(f64::INFINITY, f64::min);
+        let max_speed = config.max_speed.unwrap_or(0.5 * r_min / config.dt);
+        let contacts = config.contacts.then(|| {
+            let mut c = ContactModel::new(
+                materials.iter().map(|m| m.contact).collect(),
+                config.walls.clone(),
+                config.wall_material,
+                config.skin,
+            );
+            let pairs: Vec<(SphereId, SphereId)> = bonds.iter().map(|b| (b.a, b.b)).collect();
+            c.set_excluded_pairs(&pairs);
+            c
+        });
+        let n = spheres.len();
+        let incidence = Incidence::build(n, &bonds);
+        let breakable = bonds.iter().any(|b| b.params.breakage.is_some());
+        let id_to_index = (0..n).collect();
+        let intact = bonds.len();
+        let mut sys = Self {
+            config,
+            materials,
+            spheres,
+            bonds,
+            rods: infos,
+            owners_by_id: owners,
+            id_to_index,
+            incidence,
+            contacts,
+            bond_force: vec![DVec3::ZERO; n],
+            bond_torque: vec![DVec3::ZERO; n],
+            contact_force: vec![DVec3::ZERO; n],
+            contact_torque: vec![DVec3::ZERO; n],
+            last_contacts: None,
+            report,
+            max_speed,
+            breakable,
+            intact_cache: intact,
+            time: 0.0,
+            steps: 0,
+        };
+        sys.compute_forces(0.0);
+        Ok(sys)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DemConfig {
+        &self.config
+    }
+
+    /// The material table.
+    pub fn materials(&self) -> &[RodMaterial] {
+        &self.materials
+    }
+
+    /// Time step Δt (s).
+    pub fn dt(&self) -> f64 {
+        self.config.dt
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Number of steps taken.
+    pub fn step_count(&self) -> u64 {
+        self.steps
+    }
+
+    /// The spheres (storage order; use [`DemSystem::index_of`] to find an id).
+    pub fn spheres(&self) -> &Spheres {
+        &self.spheres
+    }
+
+    /// The bonds, sorted by id pair.
+    pub fn bonds(&self) -> &[Bond] {
+        &self.bonds
+    }
+
+    /// The rods, in the order of their specs.
+    pub fn rods(&self) -> &[RodInfo] {
+        &self.rods
+    }
+
+    /// Storage index of sphere `id`.
+    pub fn index_of(&self, id: SphereId) -> Option<usize> {
+        self.id_to_index.get(id as usize).copied()
+    }
+
+    /// Which rod (and place along it) or free sphere `id` is.
+    pub fn owner_of(&self, id: SphereId) -> Option<Owner> {
+        self.owners_by_id.get(id as usize).copied()
+    }
+
+    /// The time-step criteria and the limiting one (eq 11, REFERENCES B6).
+    pub fn stable_dt(&self) -> &TimeStepReport {
+        &self.report
+    }
+
+    /// Speed bound of the stability check (m/s).
+    pub fn max_speed(&self) -> f64 {
+        self.max_speed
+    }
+
+    /// Contact statistics of the last force evaluation (`None` with contacts off).
+    pub fn contact_stats(&self) -> Option<ContactStats> {
+        self.last_contacts
+    }
+
+    /// Sets the external force and torque of every sphere (indexed like [`DemSystem::spheres`];
+    /// the fluid's loads, eq 4). They are held until the next call.
+    pub fn set_external_loads(
+        &mut self,
+        force: &[DVec3],
+        torque: &[DVec3],
+    ) -> Result<(), DemError> {
+        let n = self.spheres.len();
+        for (name, v) in [("external_force", force), ("external_torque", torque)] {
+            if v.len() != n {
+                return Err(DemError::InvalidInput {
+                    field: format!("{name}.len()"),
+                    value: v.len().to_string(),
+                    reason: format!("must equal the number of spheres {n}"),
+                });
+            }
+            if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+                return Err(DemError::InvalidInput {
+                    field: format!("{name}[{k}]"),
+                    value: fmt_vec(v[k]),
+                    reason: format!("must be finite (sphere id {})", self.spheres.id[k]),
+                });
+            }
+        }
+        self.spheres.external_force.copy_from_slice(force);
+        self.spheres.external_torque.copy_from_slice(torque);
+        self.assemble_totals();
+        Ok(())
+    }
+
+    /// Holds or releases the degrees of freedom of sphere `id` (held ones keep their current
+    /// velocity; set a clamp on a sphere at rest).
+    pub fn set_fixity(&mut self, id: SphereId, fixity: Fixity) -> Result<(), DemError> {
+        let k = self.index_of(id).ok_or_else(|| DemError::InvalidInput {
+            field: "id".into(),
+            value: id.to_string(),
+            reason: "no such sphere".into(),
+        })?;
+        self.spheres.fixity[k] = fixity;
+        Ok(())
+    }
+
+    /// Sets the velocity and angular velocity of sphere `id` (initial conditions).
+    pub fn set_velocity(
+        &mut self,
+        id: SphereId,
+        velocity: DVec3,
+        omega: DVec3,
+    ) -> Result<(), DemError> {
+        let k = self.index_of(id).ok_or_else(|| DemError::InvalidInput {
+            field: "id".into(),
+            value: id.to_string(),
+            reason: "no such sphere".into(),
+        })?;
+        for (name, v) in [("velocity", velocity), ("omega", omega)] {
+            if !v.is_finite() {
+                return Err(DemError::InvalidInput {
+                    field: name.into(),
+                    value: fmt_vec(v),
+                    reason: "must be finite".into(),
+                });
+            }
+        }
+        self.spheres.velocity[k] = velocity;
+        self.spheres.omega[k] = omega;
+        Ok(())
+    }
+
+    /// Reorders the sphere storage: slot `j` receives the sphere now in slot `order[j]`
+    /// (e.g. a spatial sort). Ids, bonds and histories are unchanged; trajectories by id are
+    /// bitwise the same.
+    pub fn reorder(&mut self, order: &[usize]) -> Result<(), DemError> {
+        let n = self.spheres.len();
+        let bad = |reason: String| DemError::InvalidInput {
+            field: "order".into(),
+            value: format!("{} entries", order.len()),
+            reason,
+        };
+        if order.len() != n {
+            return Err(bad(format!("must have one entry per sphere ({n})")));
+        }
+        let mut seen = vec![false; n];
+        for &k in order {
+            if k >= n || seen[k] {
+                return Err(bad(format!(
+                    "entry {k} out of range or repeated: not a permutation"
+                )));
+            }
+            seen[k] = true;
+        }
+        let contact_state = self.contacts.as_ref().map(|c| c.export_state());
+        self.spheres.permute(order);
+        fn apply(v: &mut Vec<DVec3>, order: &[usize]) {
+            *v = order.iter().map(|&k| v[k]).collect();
+        }
+        apply(&mut self.bond_force, order);
+        apply(&mut self.bond_torque, order);
+        apply(&mut self.contact_force, order);
+        apply(&mut self.contact_torque, order);
+        for (j, &id) in self.spheres.id.iter().enumerate() {
+            self.id_to_index[id as usize] = j;
+        }
+        for b in &mut self.bonds {
+            b.ia = self.id_to_index[b.a as usize];
+            b.ib = self.id_to_index[b.b as usize];
+        }
+        self.incidence = Incidence::build(n, &self.bonds);
+        if let (Some(c), Some(state)) = (self.contacts.as_mut(), contact_state) {
+            c.import_state(&state, &self.spheres)
+                .map_err(|e| DemError::InvalidInput {
+                    field: "order".into(),
+                    value: format!("{} entries", order.len()),
+                    reason: format!("contact state could not follow the reorder: {e}"),
+                })?;
+        }
+        Ok(())
+    }
+
+    /// Energies of the current state.
+    pub fn energy(&self) -> EnergyReport {
+        let s = &self.spheres;
+        let g = self.config.gravity;
+        let mut e = EnergyReport::default();
+        for k in 0..s.len() {
+            e.translational += 0.5 * s.mass[k] * s.velocity[k].length_squared();
+            e.rotational += 0.5 * s.inertia[k] * s.omega[k].length_squared();
+            e.gravitational -= s.mass[k] * g.dot(s.position[k]);
+        }
+        for b in self.bonds.iter().filter(|b| !b.broken) {
+            let r = (s.position[b.ia] - s.position[b.ib]).length();
+            e.bond_elastic += b.params.elastic_energy(&b.state, r);
+        }
+        e
+    }
+
+    /// Advances `n` steps; stops at the first error.
+    pub fn advance(&mut self, n: u64) -> Result<StepStats, DemError> {
+        let mut stats = StepStats {
+            contacts: self.last_contacts,
+            bonds_broken: 0,
+        };
+        for _ in 0..n {
+            let s = self.step()?;
+            stats.contacts = s.contacts;
+            stats.bonds_broken += s.bonds_broken;
+        }
+        Ok(stats)
+    }
+
+    /// One velocity-Verlet step (module docs).
+    pub fn step(&mut self) -> Result<StepStats, DemError> {
+        let dt = self.config.dt;
+        let h = 0.5 * dt;
+        {
+            let s = &mut self.spheres;
+            let (force, torque, mass, inertia, fixity) =
+                (&s.force, &s.torque, &s.mass, &s.inertia, &s.fixity);
+            par::for_each_mut4(
+                &mut s.velocity,
+                &mut s.omega,
+                &mut s.position,
+                &mut s.orientation,
+                |k, v, w, x, q| {
+                    let fx = fixity[k];
+                    if !fx.translation {
+                        *v += force[k] * (h / mass[k]);
+                    }
+                    if !fx.rotation {
+                        *w += torque[k] * (h / inertia[k]);
+                    }
+                    *x += *v * dt;
+                    if *w != DVec3::ZERO {
+                        *q = (DQuat::from_scaled_axis(*w * dt) * *q).normalize();
+                    }
+                },
+            );
+        }
+        let broken = self.compute_forces(dt);
+        {
+            let s = &mut self.spheres;
+            let (force, torque, mass, inertia, fixity) =
+                (&s.force, &s.torque, &s.mass, &s.inertia, &s.fixity);
+            par::for_each_mut2(&mut s.velocity, &mut s.omega, |k, v, w| {
+                let fx = fixity[k];
+                if !fx.translation {
+                    *v += force[k] * (h / mass[k]);
+                }
+                if !fx.rotation {
+                    *w += torque[k] * (h / inertia[k]);
+                }
+            });
+        }
+        self.steps += 1;
+        self.time += dt;
+        self.check_stability()?;
+        Ok(StepStats {
+            contacts: self.last_contacts,
+            bonds_broken: broken,
+        })
+    }
+
+    /// Forces and torques of the current state, history increments over `dt`; returns the
+    /// number of bonds that broke.
+    fn compute_forces(&mut self, dt: f64) -> usize {
+        let s = &self.spheres;
+        let end = |k: usize| BondEnd {
+            position: s.position[k],
+            velocity: s.velocity[k],
+            omega: s.omega[k],
+        };
+        par::for_each_mut(&mut self.bonds, |_, b| {
+            if b.broken {
+                return;
+            }
+            b.loads = evaluate(&b.params, &mut b.state, &end(b.ia), &end(b.ib), dt);
+            if b.exceeds_strength() {
+                b.broken = true;
+                b.loads = BondLoads::default();
+            }
+        });
+        let mut broken_now = 0;
+        if self.breakable {
+            let before = self.excluded_count();
+            let after = self.bonds.iter().filter(|b| !b.broken).count();
+            broken_now = before - after;
+            if broken_now > 0 {
+                self.update_exclusions();
+            }
+        }
+        {
+            let (bonds, inc) = (&self.bonds, &self.incidence);
+            par::for_each_mut2(&mut self.bond_force, &mut self.bond_torque, |k, f, t| {
+                let (mut ff, mut tt) = (DVec3::ZERO, DVec3::ZERO);
+                for &(bi, is_a) in inc.of(k) {
+                    let l = &bonds[bi].loads;
+                    if is_a {
+                        ff += l.force_a;
+                        tt += l.torque_a;
+                    } else {
+                        ff -= l.force_a;
+                        tt += l.torque_b;
+                    }
+                }
+                *f = ff;
+                *t = tt;
+            });
+        }
+        self.contact_force.fill(DVec3::ZERO);
+        self.contact_torque.fill(DVec3::ZERO);
+        self.last_contacts = self.contacts.as_mut().map(|c| {
+            c.accumulate(
+                &self.spheres,
+                dt,
+                &mut self.contact_force,
+                &mut self.contact_torque,
+            )
+        });
+        self.assemble_totals();
+        broken_now
+    }
+
+    /// Number of intact bonds the contact model currently excludes.
+    fn excluded_count(&self) -> usize {
+        self.intact_cache
+    }
+
+    fn update_exclusions(&mut self) {
+        let pairs: Vec<(SphereId, SphereId)> = self
+            .bonds
+            .iter()
+            .filter(|b| !b.broken)
+            .map(|b| (b.a, b.b))
+            .collect();
+        self.intact_cache = pairs.len();
+        if let Some(c) = self.contacts.as_mut() {
+            c.set_excluded_pairs(&pairs);
+        }
+    }
+
+    /// `force = (bond + contact) + external + m g`, `torque = (bond + contact) + external`.
+    fn assemble_totals(&mut self) {
+        let g = self.config.gravity;
+        let s = &mut self.spheres;
+        let (bf, bt, cf, ct) = (
+            &self.bond_force,
+            &self.bond_torque,
+            &self.contact_force,
+            &self.contact_torque,
+        );
+        let (ef, et, mass) = (&s.external_force, &s.external_torque, &s.mass);
+        par::for_each_mut2(&mut s.force, &mut s.torque, |k, f, t| {
+            *f = (bf[k] + cf[k]) + ef[k] + mass[k] * g;
+            *t = (bt[k] + ct[k]) + et[k];
+        });
+    }
+
+    fn check_stability(&self) -> Result<(), DemError> {
+        let s = &self.spheres;
+        let vmax = self.max_speed;
+        let bad = |k: usize| {
+            !(s.position[k].is_finite()
+                && s.velocity[k].is_finite()
+                && s.omega[k].is_finite()
+                && s.velocity[k].length() <= vmax
+                && s.omega[k].length() * s.radius[k] <= vmax)
+        };
+        if !par::any(s.len(), bad) {
+            return Ok(());
+        }
+        // Diagnose: the lowest id with a non-finite state, else the fastest sphere.
+        let mut pick: Option<(usize, String)> = None;
+        let mut fastest = (f64::NEG_INFINITY, usize::MAX);
+        for k in 0..s.len() {
+            let what = if !s.position[k].is_finite() {
+                Some("non-finite position")
+            } else if !s.velocity[k].is_finite() {
+                Some("non-finite velocity")
+            } else if !s.omega[k].is_finite() {
+                Some("non-finite angular velocity")
+            } else {
+                None
+            };
+            if let Some(w) = what {
+                if pick.as_ref().is_none_or(|(j, _)| s.id[k] < s.id[*j]) {
+                    pick = Some((k, w.to_string()));
+                }
+            }
+            let speed = s.velocity[k]
+                .length()
+                .max(s.omega[k].length() * s.radius[k]);
+            if speed > fastest.0 || (speed == fastest.0 && s.id[k] < s.id[fastest.1]) {
+                fastest = (speed, k);
+            }
+        }
+        let (k, criterion) = pick.unwrap_or_else(|| {
+            let k = fastest.1;
+            let (v, wr) = (s.velocity[k].length(), s.omega[k].length() * s.radius[k]);
+            let what = if v >= wr {
+                format!("speed {v:e} m/s above the bound {vmax:e} m/s")
+            } else {
+                format!("surface spin speed |omega| r_p = {wr:e} m/s above the bound {vmax:e} m/s")
+            };
+            (k, what)
+        });
+        let (channel, magnitude) = self.dominant_channel(k);
+        Err(DemError::Unstable {
+            step: self.steps,
+            sphere_id: s.id[k],
+            owner: self.owners_by_id[s.id[k] as usize],
+            position: s.position[k],
+            criterion,
+            channel,
+            magnitude,
+        })
+    }
+
+    /// The channel with the largest force-equivalent magnitude on sphere `k` (torques as
+    /// |M|/r_p; non-finite counts as infinite).
+    fn dominant_channel(&self, k: usize) -> (ForceChannel, f64) {
+        let s = &self.spheres;
+        let r = s.radius[k];
+        let (mut normal, mut shear, mut lever, mut bending, mut twist) = (
+            DVec3::ZERO,
+            DVec3::ZERO,
+            DVec3::ZERO,
+            DVec3::ZERO,
+            DVec3::ZERO,
+        );
+        for &(bi, is_a) in self.incidence.of(k) {
+            let l = &self.bonds[bi].loads;
+            let sign = if is_a { 1.0 } else { -1.0 };
+            normal += sign * l.normal;
+            shear += sign * l.shear;
+            bending += sign * l.bending;
+            twist += sign * l.twist;
+            let torque = if is_a { l.torque_a } else { l.torque_b };
+            lever += torque - sign * (l.bending + l.twist);
+        }
+        let mag = |x: f64| if x.is_finite() { x } else { f64::INFINITY };
+        let channels = [
+            (ForceChannel::BondNormal, normal.length()),
+            (ForceChannel::BondShear, shear.length() + lever.length() / r),
+            (ForceChannel::BondBending, bending.length() / r),
+            (ForceChannel::BondTorsion, twist.length() / r),
+            (
+                ForceChannel::Contact,
+                self.contact_force[k].length() + self.contact_torque[k].length() / r,
+            ),
+            (
+                ForceChannel::External,
+                s.external_force[k].length() + s.external_torque[k].length() / r,
+            ),
+            (
+                ForceChannel::Gravity,
+                s.mass[k] * self.config.gravity.length(),
+            ),
+        ];
+        let mut best = (channels[0].0, mag(channels[0].1));
+        for &(c, m) in &channels[1..] {
+            if mag(m) > best.1 {
+                best = (c, mag(m));
+            }
+        }
+        best
+    }
+}
+
+/// Rejects any pair of spheres, not bonded to each other, whose centres are closer than the
+/// sum of their radii (1e-9 relative tolerance for touching spheres). Linked cells of size
+/// 2 r_max; the reported pair is the first found in id order.
+fn check_overlaps(s: &Spheres, bonds: &[Bond], owners: &[Owner]) -> Result<(), DemError> {
+    use std::collections::{HashMap, HashSet};
+    let n = s.len();
+    if n < 2 {
+        return Ok(());
+    }
+    let r_max = s.radius.iter().copied().fold(0.0, f64::max);
+    let cell = 2.0 * r_max;
+    let key = |x: DVec3| {
+        let c = (x / cell).floor();
+        (c.x as i64, c.y as i64, c.z as i64)
+    };
+    let bonded: HashSet<(SphereId, SphereId)> = bonds.iter().map(|b| (b.a, b.b)).collect();
+    let mut grid: HashMap<(i64, i64, i64), Vec<usize>> = HashMap::new();
+    for k in 0..n {
+        let (cx, cy, cz) = key(s.position[k]);
+        let mut found: Option<(usize, f64, f64)> = None;
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let Some(list) = grid.get(&(cx + dx, cy + dy, cz + dz)) else {
+                        continue;
+                    };
+                    for &j in list {
+                        let (a, b) = (s.id[j].min(s.id[k]), s.id[j].max(s.id[k]));
+                        if bonded.contains(&(a, b)) {
+                            continue;
+                        }
+                        let d = (s.position[k] - s.position[j]).length();
+                        let contact = s.radius[k] + s.radius[j];
+                        if d < contact * (1.0 - 1e-9)
+                            && found.is_none_or(|(f, _, _)| s.id[j] < s.id[f])
+                        {
+                            found = Some((j, d, contact));
+                        }
+                    }
+                }
+            }
+        }
+        if let Some((j, distance, contact)) = found {
+            return Err(DemError::Overlap {
+                a: s.id[j],
+                owner_a: owners[j],
+                b: s.id[k],
+                owner_b: owners[k],
+                distance,
+                contact,
+            });
+        }
+        grid.entry((cx, cy, cz)).or_default().push(k);
+    }
+    Ok(())
+}
