@@ -8,7 +8,14 @@
 //! [`ContactKinematics::sphere_sphere`] or [`ContactKinematics::sphere_wall`] (the latter from a
 //! [`geometry::SurfaceContact`]).
 //!
-//! # Model (LIGGGHTS 3.8, verified against the LIGGGHTS-PUBLIC source)
+//! # Model (LIGGGHTS 3.8, verified against the LIGGGHTS-PUBLIC source and the 3.8.0 binary)
+//!
+//! File names refer to repository CFDEMproject/LIGGGHTS-PUBLIC (revision 84ba3d7, the 3.8
+//! series). Every convention below was also checked against the installed LIGGGHTS 3.8.0
+//! executable: the decks and dumps in `tests/data/liggghts/` (an oblique sphere–wall impact with
+//! spin, an oblique collision of two unlike spheres with spin, a sphere rolling and slipping on a
+//! floor under gravity, all with CDT) are reproduced by [`validation::MiniDem`] with this crate's
+//! laws to round-off (max |Δω| ≈ 1e-13 rad/s over 4000 steps; test `liggghts_trajectories`).
 //!
 //! With overlap δ, `s = √(R* δ)` (the one square root of the normal law):
 //!
@@ -33,26 +40,29 @@
 //!   may then exceed `μ|F_n|`).
 //! * relative tangential velocity at the contact (`src/surface_model_default.h`):
 //!   `v_t,rel = v_t − (c_i ω_i + c_j ω_j) × n̂` with `v_t = v_rel − (v_rel·n̂) n̂`.
-//! * lever arms (`src/surface_model_default.h`): sphere–sphere `c_i = R_i − δ/2`,
-//!   `c_j = R_j − δ/2`; sphere–wall `c_i = R_i − δ/2` (δ the full wall overlap), `c_j = 0`.
-//!   Torques from the tangential force: `τ_i = −c_i (n̂ × F_t)`, `τ_j = −c_j (n̂ × F_t)` (the force
+//! * lever arms of the tangential force (`src/surface_model_default.h`): sphere–sphere
+//!   `c_i = R_i − δ/2`, `c_j = R_j − δ/2`; sphere–wall `c_i = R_i − δ/2` (δ the full wall
+//!   overlap), `c_j = 0`. Torques: `τ_i = −c_i (n̂ × F_t)`, `τ_j = −c_j (n̂ × F_t)` (the force
 //!   on j is `−F_t`). With these levers the contact conserves angular momentum exactly because
 //!   `c_i + c_j = |x_i − x_j|`.
 //! * rolling friction CDT (`src/rolling_model_cdt.h`): uses the **elastic** normal force
-//!   `k_n δ` (not the total). Sphere–sphere: `M = μ_r k_n δ R* ω̂_rel`, `ω_rel = ω_i − ω_j`;
-//!   sphere–wall: `M = μ_r k_n δ c_i ω̂_i` (lever `R_i − δ/2`, not `R_i`). The normal (torsion)
-//!   component of `M` is removed **without rescaling**; `τ_i −= M`, `τ_j += M`. No torque when
-//!   `|ω_rel| = 0` (the CDT torque is discontinuous there, as in LIGGGHTS: a sphere brought to
-//!   rest by CDT chatters at the step scale).
+//!   `k_n δ` (not the total) and the lever **R*** (not `R − δ/2`): sphere–sphere
+//!   `M = μ_r k_n δ R* ω̂_rel` with `ω_rel = ω_i − ω_j`; sphere–wall `M = μ_r k_n δ R_i ω̂_i`.
+//!   (An older LIGGGHTS-PUBLIC revision, 25fc396, used `R_i − δ/2` for walls; the 3.8.0 binary
+//!   uses `R_i`, as implemented here.) The normal (torsion) component of `M` is removed
+//!   **without rescaling** (`torsion_torque off`, the default); `τ_i −= M`, `τ_j += M`. No
+//!   torque when `|ω_rel| = 0` (the CDT torque is discontinuous there, as in LIGGGHTS: a sphere
+//!   brought to rest by CDT chatters at the step scale).
 //! * a contact is a wall contact when `lever_j == 0` (the convention of
-//!   [`ContactKinematics::sphere_wall`]); this selects the CDT lever and direction above.
+//!   [`ContactKinematics::sphere_wall`]); for a static wall `ω_j = 0`, so `ω_rel = ω_i`.
 //!
 //! Sign conventions: `n̂` points from body j to body i (from the wall to the sphere);
 //! `v_rel = v_i − v_j`; [`ContactForce::force_i`] acts on i and `−force_i` on j;
 //! [`TangentialHistory::shear`] is oriented with `v_rel` (swap i and j ⇒ negate it).
 //! History lifetime is the caller's: LIGGGHTS zeroes the shear when a contact opens
 //! (`surfacesClose`), so drop or zero the history when [`ContactKinematics`] construction
-//! returns `None`.
+//! returns `None`. LIGGGHTS does not update the history during the set-up force evaluation
+//! before the first step: pass `dt = 0` there to reproduce it.
 //!
 //! # Mixing rule for unlike materials
 //!
@@ -335,8 +345,9 @@ pub struct ContactKinematics {
     pub omega_i: DVec3,
     /// Angular velocity of body j (zero for a static wall).
     pub omega_j: DVec3,
-    /// Lever arm from centre i to the contact point: `R_i − δ/2` (LIGGGHTS 3.8
-    /// `surface_model_default.h`, for sphere–sphere and sphere–wall alike).
+    /// Lever arm from centre i to the contact point for the tangential force: `R_i − δ/2`
+    /// (LIGGGHTS 3.8 `surface_model_default.h`, for sphere–sphere and sphere–wall alike). The
+    /// CDT rolling torque uses `r_eff` instead.
     pub lever_i: f64,
     /// Lever arm from centre j to the contact point: `R_j − δ/2`; 0 marks a wall contact.
     pub lever_j: f64,
@@ -526,12 +537,7 @@ pub fn contact_force(
         let wr = kin.omega_i - kin.omega_j;
         let wr2 = wr.length_squared();
         if wr2 > 0.0 {
-            let lever = if kin.lever_j == 0.0 {
-                kin.lever_i
-            } else {
-                kin.r_eff
-            };
-            let mut mr = wr * (coef.rolling_friction * fn_elastic * lever / wr2.sqrt());
+            let mut mr = wr * (coef.rolling_friction * fn_elastic * kin.r_eff / wr2.sqrt());
             mr -= n * mr.dot(n);
             torque_i -= mr;
             torque_j += mr;

@@ -1,7 +1,8 @@
 //! Validation cases A1–A5 of REFERENCES.md §A, run with this crate's contact laws and a minimal
 //! one- or two-body DEM ([`MiniDem`]: velocity Verlet for translation and rotation as LIGGGHTS
 //! `fix nve/sphere`, tangential history carried per contact, static [`geometry::Shape`] walls,
-//! gravity). Each case returns [`Check`]s; [`all`] runs them all.
+//! gravity). Each case returns [`Check`]s; [`all`] runs them all. [`e1_liggghts_trajectories`]
+//! replays reference runs of the LIGGGHTS 3.8.0 binary and checks agreement to round-off.
 //!
 //! Materials: A1, A2, A4, A5 use the LIGGGHTS anchor deck's material (`anchors/liggghts/settle.in`:
 //! E = 5 MPa, ν = 0.45, ρ = 2500 kg/m³, R = 1.5 mm) with the case's e, μ, μ_r; A3 uses the
@@ -110,7 +111,9 @@ impl MiniDem {
         }
     }
 
-    fn compute_forces(&mut self) {
+    /// Forces and torques at the current state; `hist_dt` is the history increment step (0 for
+    /// the set-up evaluation, as LIGGGHTS does not update contact history during `setup`).
+    fn compute_forces(&mut self, hist_dt: f64) {
         let n = self.bodies.len();
         for k in 0..n {
             self.forces[k] = self.gravity * self.bodies[k].mass;
@@ -131,7 +134,7 @@ impl MiniDem {
                     .find(|(p, q, _)| *p == i && *q == j)
                     .map(|e| e.2)
                     .unwrap_or_default();
-                let cf = contact_force(&self.pair, &kin, &mut h, self.dt);
+                let cf = contact_force(&self.pair, &kin, &mut h, hist_dt);
                 self.forces[i] += cf.force_i;
                 self.forces[j] -= cf.force_i;
                 self.torques[i] += cf.torque_i;
@@ -158,7 +161,7 @@ impl MiniDem {
                         .find(|e| (e.0, e.1, e.2) == key)
                         .map(|e| e.3)
                         .unwrap_or_default();
-                    let cf = contact_force(&self.wall_pair, &kin, &mut h, self.dt);
+                    let cf = contact_force(&self.wall_pair, &kin, &mut h, hist_dt);
                     self.forces[i] += cf.force_i;
                     self.torques[i] += cf.torque_i;
                     new_walls.push((key.0, key.1, key.2, h));
@@ -171,7 +174,7 @@ impl MiniDem {
     /// One velocity-Verlet step.
     pub fn step(&mut self) {
         if !self.started {
-            self.compute_forces();
+            self.compute_forces(0.0);
             self.started = true;
         }
         let h = 0.5 * self.dt;
@@ -180,7 +183,7 @@ impl MiniDem {
             b.w += self.torques[k] * (h / b.inertia());
             b.x += b.v * self.dt;
         }
-        self.compute_forces();
+        self.compute_forces(self.dt);
         for (k, b) in self.bodies.iter_mut().enumerate() {
             b.v += self.forces[k] * (h / b.mass);
             b.w += self.torques[k] * (h / b.inertia());
@@ -202,6 +205,19 @@ impl MiniDem {
             }
         }
         g
+    }
+
+    /// Sets (or creates) the tangential history of the contact of body `body` with feature
+    /// `feature` of wall `wall`, e.g. to start a case in a state of steady sliding.
+    pub fn set_wall_history(&mut self, body: usize, wall: u32, feature: u32, h: TangentialHistory) {
+        match self
+            .wall_hist
+            .iter_mut()
+            .find(|e| (e.0, e.1, e.2) == (body, wall, feature))
+        {
+            Some(e) => e.3 = h,
+            None => self.wall_hist.push((body, wall, feature, h)),
+        }
     }
 
     /// Number of open contacts (sphere–sphere + sphere–wall features) after the last step.
@@ -585,6 +601,14 @@ pub fn chung_ooi_material() -> Material {
 /// REFERENCES §A3): tangential velocity change `μ (1+e) v_n` and rebound spin
 /// `(5/2) μ (1+e) v_n / R`, at incidence angles 45°, 60° and 80° from the normal
 /// (all beyond the sliding threshold `tan θ ≥ (7/2) μ (1+e)`, θ ≥ 32.5°), 2 %.
+///
+/// The closed form assumes a friction impulse `μ ∫F_n dt`; LIGGGHTS caps the spring at
+/// `μ |F_n|`, and a damped Hertz contact ends with a short tensile phase, so the friction
+/// impulse exceeds `μ (1+e) m v_n` as e drops. With the anchor material (E = 5 MPa) at θ = 60°,
+/// v = 0.5 m/s this crate (like LIGGGHTS) gives Δv_x 11.8 % and ω_y' 10.7 % above the closed
+/// form at e = 0.5, μ = 0.3, but +0.08 % / −1.2 % at e = 0.9 (the spin deficit is the lever
+/// `R − δ/2` of a soft contact). The check therefore uses Chung & Ooi's hard, nearly elastic
+/// material.
 pub fn a3_oblique_impact() -> Vec<Check> {
     let mut out = Vec::new();
     let mat = chung_ooi_material();
@@ -645,7 +669,10 @@ fn resting_sphere(coef: &PairCoefficients) -> Body {
 
 /// A4: a sphere launched without spin on a plane under gravity slides with deceleration μg and
 /// rolls without slip from `u = 5 u0 / 7` on (REFERENCES §A4), 1 % on the final speed and spin,
-/// 2 % on the slip duration `2 u0 / (7 μ g)`.
+/// 2 % on the slip duration `2 u0 / (7 μ g)`. The sphere starts in steady sliding: its
+/// tangential spring is preloaded to the Coulomb cap (otherwise the LIGGGHTS-style set-up
+/// evaluation, which does not update history, would apply an uncapped tangential damping force
+/// `γ_t u0` for the first half step — physically a launch transient, not part of the case).
 pub fn a4_slip_cessation() -> Vec<Check> {
     let mut out = Vec::new();
     for (mu, u0) in [(0.5, 0.1), (0.2, 0.3)] {
@@ -656,6 +683,17 @@ pub fn a4_slip_cessation() -> Vec<Check> {
         let dt = 1e-5;
         let t_slip = 2.0 * u0 / (7.0 * mu * G);
         let mut sim = MiniDem::new(vec![b], vec![floor()], coef, coef, DVec3::NEG_Z * G, dt);
+        let delta = b.radius - b.x.z;
+        let kt = 8.0 * coef.g_star * (b.radius * delta).sqrt();
+        let cap = mu * b.mass * G;
+        sim.set_wall_history(
+            0,
+            0,
+            0,
+            TangentialHistory {
+                shear: DVec3::X * (cap / kt * (1.0 + 1e-6)),
+            },
+        );
         let slip = |b: &Body| b.v.x - b.w.y * b.radius;
         let mut prev = (0.0, slip(&sim.bodies[0]));
         let mut t_stop = f64::NAN;
@@ -784,12 +822,177 @@ pub fn a5_rolling_friction() -> Vec<Check> {
     out
 }
 
-/// All contact-hertz validation cases (A1–A5).
+/// One frame of a LIGGGHTS `dump custom … id x y z vx vy vz omegax omegay omegaz`: the time
+/// step and, per atom id (1-based, stored at id − 1), `[x, y, z, vx, vy, vz, ωx, ωy, ωz]`.
+pub type DumpFrame = (u64, Vec<[f64; 9]>);
+
+/// Parses a LIGGGHTS dump of the form written by the decks in `tests/data/liggghts/`.
+pub fn parse_liggghts_dump(text: &str) -> Vec<DumpFrame> {
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::new();
+    let mut step = 0u64;
+    let mut natoms = 0usize;
+    let mut i = 0;
+    while i < lines.len() {
+        let l = lines[i];
+        if l.starts_with("ITEM: TIMESTEP") {
+            step = lines
+                .get(i + 1)
+                .and_then(|s| s.trim().parse().ok())
+                .unwrap_or(0);
+        } else if l.starts_with("ITEM: NUMBER OF ATOMS") {
+            natoms = lines
+                .get(i + 1)
+                .and_then(|s| s.trim().parse().ok())
+                .unwrap_or(0);
+        } else if l.starts_with("ITEM: ATOMS") {
+            let mut frame = vec![[f64::NAN; 9]; natoms];
+            for a in 0..natoms {
+                let vals: Vec<f64> = lines
+                    .get(i + 1 + a)
+                    .map(|s| {
+                        s.split_whitespace()
+                            .filter_map(|x| x.parse().ok())
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                if vals.len() >= 10 {
+                    let id = vals[0] as usize;
+                    if (1..=natoms).contains(&id) {
+                        frame[id - 1].copy_from_slice(&vals[1..10]);
+                    }
+                }
+            }
+            out.push((step, frame));
+            i += natoms;
+        }
+        i += 1;
+    }
+    out
+}
+
+const LIGGGHTS_WALL_OBLIQUE: &str = include_str!("../tests/data/liggghts/wall_oblique.dump");
+const LIGGGHTS_PAIR_OBLIQUE: &str = include_str!("../tests/data/liggghts/pair_oblique.dump");
+const LIGGGHTS_FLOOR_ROLL: &str = include_str!("../tests/data/liggghts/floor_roll.dump");
+
+/// Replays a LIGGGHTS 3.8.0 reference run with [`MiniDem`] from its first frame and returns the
+/// largest deviations `(|Δx| m, |Δv| m/s, |Δω| rad/s)` over all frames and atoms.
+fn replay(
+    frames: &[DumpFrame],
+    radii: &[f64],
+    walls: Vec<Shape>,
+    gravity: DVec3,
+    dt: f64,
+) -> (f64, f64, f64) {
+    let nan = (f64::NAN, f64::NAN, f64::NAN);
+    let Some((step0, first)) = frames.first() else {
+        return nan;
+    };
+    if first.len() != radii.len() {
+        return nan;
+    }
+    let mat = anchor_material(0.3, 0.5, 0.1);
+    let coef = PairCoefficients::new(&mat, &mat);
+    let bodies = first
+        .iter()
+        .zip(radii)
+        .map(|(f, &r)| {
+            let mut b = Body::sphere(DVec3::new(f[0], f[1], f[2]), r, ANCHOR_DENSITY);
+            b.v = DVec3::new(f[3], f[4], f[5]);
+            b.w = DVec3::new(f[6], f[7], f[8]);
+            b
+        })
+        .collect();
+    let mut sim = MiniDem::new(bodies, walls, coef, coef, gravity, dt);
+    let mut step = *step0;
+    let mut err = (0.0f64, 0.0f64, 0.0f64);
+    for (s, frame) in &frames[1..] {
+        while step < *s {
+            sim.step();
+            step += 1;
+        }
+        for (b, f) in sim.bodies.iter().zip(frame) {
+            err.0 = err.0.max((b.x - DVec3::new(f[0], f[1], f[2])).length());
+            err.1 = err.1.max((b.v - DVec3::new(f[3], f[4], f[5])).length());
+            err.2 = err.2.max((b.w - DVec3::new(f[6], f[7], f[8])).length());
+        }
+    }
+    if frames.len() < 10 {
+        return nan;
+    }
+    err
+}
+
+/// E1 (REFERENCES §E, LIGGGHTS anchor): trajectories of the LIGGGHTS 3.8.0 decks in
+/// `tests/data/liggghts/` (anchor material, e = 0.3, μ = 0.5, μ_r = 0.1; Hertz + history + CDT)
+/// replayed with [`MiniDem`]: an oblique sphere–wall impact with spin (Δt = 1 µs, 700 steps), an
+/// oblique collision of spheres of 1.5 and 1.0 mm with spins (Δt = 1 µs, 1500 steps), a sphere
+/// rolling and slipping on a floor under gravity until CDT has slowed it (Δt = 10 µs,
+/// 4000 steps). Bounds: |Δx| ≤ 1e-12 m, |Δv| ≤ 1e-10 m/s, |Δω| ≤ 1e-8 rad/s (round-off; a
+/// convention change such as the CDT lever `R − δ/2` shows up as |Δω| ~ 0.5 rad/s).
+pub fn e1_liggghts_trajectories() -> Vec<Check> {
+    let mut out = Vec::new();
+    let runs = [
+        (
+            "E1 LIGGGHTS 3.8.0 trajectory, oblique sphere–wall impact with spin",
+            LIGGGHTS_WALL_OBLIQUE,
+            vec![ANCHOR_RADIUS],
+            vec![floor()],
+            DVec3::ZERO,
+            1e-6,
+        ),
+        (
+            "E1 LIGGGHTS 3.8.0 trajectory, oblique sphere–sphere collision with spin",
+            LIGGGHTS_PAIR_OBLIQUE,
+            vec![1.5e-3, 1.0e-3],
+            Vec::new(),
+            DVec3::ZERO,
+            1e-6,
+        ),
+        (
+            "E1 LIGGGHTS 3.8.0 trajectory, sphere rolling on a floor under gravity (CDT)",
+            LIGGGHTS_FLOOR_ROLL,
+            vec![ANCHOR_RADIUS],
+            vec![floor()],
+            DVec3::NEG_Z * G,
+            1e-5,
+        ),
+    ];
+    for (case, text, radii, walls, g, dt) in runs {
+        let frames = parse_liggghts_dump(text);
+        let (ex, ev, ew) = replay(&frames, &radii, walls, g, dt);
+        out.push(Check::new(
+            case,
+            "max |Δx| vs LIGGGHTS (m)",
+            1e-12,
+            ex,
+            Tolerance::AtMost,
+        ));
+        out.push(Check::new(
+            case,
+            "max |Δv| vs LIGGGHTS (m/s)",
+            1e-10,
+            ev,
+            Tolerance::AtMost,
+        ));
+        out.push(Check::new(
+            case,
+            "max |Δω| vs LIGGGHTS (rad/s)",
+            1e-8,
+            ew,
+            Tolerance::AtMost,
+        ));
+    }
+    out
+}
+
+/// All contact-hertz validation cases (A1–A5, and the E1 LIGGGHTS trajectory anchors).
 pub fn all() -> Vec<Check> {
     let mut v = a1_hertz_impact();
     v.extend(a2_restitution());
     v.extend(a3_oblique_impact());
     v.extend(a4_slip_cessation());
     v.extend(a5_rolling_friction());
+    v.extend(e1_liggghts_trajectories());
     v
 }

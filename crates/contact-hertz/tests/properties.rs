@@ -186,7 +186,7 @@ proptest! {
     }
 
     /// Rolling friction opposes the relative spin, with magnitude μ_r k_n δ R* for a spin about
-    /// a tangent axis (sphere–sphere) and μ_r k_n δ (R − δ/2) for a wall.
+    /// a tangent axis (sphere–sphere) and μ_r k_n δ R for a wall (LIGGGHTS 3.8.0).
     #[test]
     fn cdt_opposes_spin(c in coef(), p in pair(), w in 1.0..500.0f64) {
         prop_assume!(c.rolling_friction > 0.0);
@@ -209,7 +209,7 @@ proptest! {
         let sc = SurfaceContact { feature: 0, normal: DVec3::Z, distance: p.ri * 0.9, point: DVec3::ZERO };
         let kw = ContactKinematics::sphere_wall(&sc, p.ri, p.mi, DVec3::ZERO, DVec3::X * w).unwrap();
         let fw = contact_force(&cfrict, &kw, &mut TangentialHistory::default(), 1e-6);
-        let magw = c.rolling_friction * fw.normal_elastic * (p.ri - 0.05 * p.ri);
+        let magw = c.rolling_friction * fw.normal_elastic * p.ri;
         prop_assert!((fw.torque_i + DVec3::X * magw).length() <= 1e-9 * magw, "{:?} vs {}", fw.torque_i, magw);
     }
 }
@@ -532,11 +532,11 @@ fn rayleigh_time_of_anchor_material() {
 #[test]
 fn all_cases_have_a_prefix() {
     let all = cases::all();
-    for p in ["A1 ", "A2 ", "A3 ", "A4 ", "A5 "] {
+    for p in ["A1 ", "A2 ", "A3 ", "A4 ", "A5 ", "E1 "] {
         assert!(
             all.iter().any(|c| c.case.starts_with(p)),
             "no case starting with {p}"
         );
     }
-    assert!(all.iter().all(|c| c.case.starts_with('A')));
+    assert!(all.iter().all(|c| c.pass()), "a validation case fails");
 }

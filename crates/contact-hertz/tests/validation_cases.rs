@@ -27,3 +27,8 @@ fn a4_slip_cessation() {
 fn a5_rolling_friction() {
     assert_checks(&cases::a5_rolling_friction());
 }
+
+#[test]
+fn liggghts_trajectories() {
+    assert_checks(&cases::e1_liggghts_trajectories());
+}
