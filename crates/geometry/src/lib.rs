@@ -114,7 +114,8 @@ pub enum Shape {
     ///
     /// Feature ids: side 0, cap at `start` 1, cap at `end` 2, rim at `start` 3, rim at `end` 4.
     /// `Inside` (free space inside a closed can; make it longer than the domain for an open
-    /// pipe) reports side and cap contacts; rims appear only for `Outside`.
+    /// pipe) reports side and cap contacts; rims appear only for `Outside` (or as the single
+    /// contact of a centre that has left the can).
     Cylinder {
         /// Centre of one end cap.
         start: DVec3,
@@ -133,7 +134,10 @@ pub enum Shape {
     /// rim of edge i `3n + 2 + i`; bottom corner at vertex i `4n + 2 + i`; top corner at vertex i
     /// `5n + 2 + i`. Only vertices that are convex as seen from the solid are ever reported as
     /// vertical edges; `Inside` (a channel outline: floor, ceiling and side walls) reports side
-    /// faces, vertical edges, floor (`2n`) and ceiling (`2n + 1`).
+    /// faces, vertical edges, floor (`2n`) and ceiling (`2n + 1`) (rims and corners only as the
+    /// single contact of a centre that has left the channel). For the DEM hot loop, cache
+    /// [`Shape::surface_bounds`] per wall and skip spheres farther than their radius from it:
+    /// each call is O(n) in the vertex count.
     ExtrudedPolygon {
         /// Polygon vertices `[x, y]`, at least three, the last joined to the first.
         vertices: Vec<[f64; 2]>,
