@@ -15,7 +15,10 @@
 //! * **Shear force, incremental (eq 6)**: `F_t ← F_t − K_t v_t dt`, with `v_t` the tangential
 //!   relative velocity of the two spheres' material points at the bond's contact point
 //!   `x_c = x_a − w_a d` (`w_a = r_a/(r_a + r_b)`, `w_b = 1 − w_a`):
-//!   `v_c = v_a − v_b + d × (w_a ω_a + w_b ω_b)`, `v_t = v_c − (v_c·n) n`.
+//!   `v_c = v_a − v_b + d_½ × (w_a ω_a + w_b ω_b)`, `v_t = v_c − (v_c·n) n`, where
+//!   `d_½ = d − ½ (v_a − v_b) Δt` is the bond vector at the half step, where velocity Verlet's
+//!   velocities live (a rigidly rotating bond then gets an increment of third, not second,
+//!   order in its rotation angle per step).
 //! * **Bending and torsion moments, incremental**: with `ω_r = ω_a − ω_b`,
 //!   `M_b ← M_b − K_bend (ω_r − (ω_r·n) n) dt`, `M_t ← M_t − K_tor (ω_r·n) dt` (stored as the
 //!   signed scalar along n).
@@ -283,7 +286,9 @@ pub fn evaluate(
 
     // Relative velocities.
     let v_centre = a.velocity - b.velocity;
-    let v_contact = v_centre + d.cross(p.lever_a * a.omega + p.lever_b * b.omega);
+    // Lever arms at the half step, where the velocities are (velocity Verlet).
+    let d_mid = d - 0.5 * dt * v_centre;
+    let v_contact = v_centre + d_mid.cross(p.lever_a * a.omega + p.lever_b * b.omega);
     let v_t = v_contact - v_contact.dot(n) * n;
     let w = a.omega - b.omega;
     let w_n = w.dot(n);

@@ -24,9 +24,10 @@
 //! # Determinism
 //!
 //! Each loop computes per element (bond, or sphere) from the previous stage's arrays and
-//! sums per sphere in a fixed order (bonds sorted by id pair), so results are bitwise equal
-//! for 1 and N rayon threads and independent of the storage order of the spheres (as long
-//! as the contact model sums in an id-defined order too).
+//! sums per sphere in a fixed order (bonds sorted by id pair; the contact model orders its
+//! neighbour list by id), so results are bitwise equal for 1 and N rayon threads and
+//! independent of the storage order of the spheres ([`DemSystem::reorder`]; tested with
+//! contacts in `tests/system_determinism.rs`).
 
 use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
@@ -88,6 +89,11 @@ pub struct EnergyReport {
     pub bond_elastic: f64,
     /// Gravitational potential Σ −m g·x (zero at the origin).
     pub gravitational: f64,
+    /// Velocity Verlet's leading-order energy offset `(Δt²/8) Σ (|F|²/m + |T|²/I)` over the
+    /// free degrees of freedom: `total() − verlet_correction` (the "shadow" energy) is what the
+    /// integrator conserves to O(Δt⁴) for conservative forces (exactly for linear springs),
+    /// while the physical total oscillates by O((ω Δt)²).
+    pub verlet_correction: f64,
 }
 
 impl EnergyReport {
@@ -96,9 +102,14 @@ impl EnergyReport {
         self.translational + self.rotational
     }
 
-    /// Sum of all terms.
+    /// Sum of the physical terms (kinetic + bond elastic + gravitational).
     pub fn total(&self) -> f64 {
         self.translational + self.rotational + self.bond_elastic + self.gravitational
+    }
+
+    /// `total() − verlet_correction`: the energy velocity Verlet conserves (see the field).
+    pub fn shadow_total(&self) -> f64 {
+        self.total() - self.verlet_correction
     }
 }
 
@@ -786,7 +797,14 @@ impl DemSystem {
             e.translational += 0.5 * s.mass[k] * s.velocity[k].length_squared();
             e.rotational += 0.5 * s.inertia[k] * s.omega[k].length_squared();
             e.gravitational -= s.mass[k] * g.dot(s.position[k]);
+            if !s.fixity[k].translation {
+                e.verlet_correction += s.force[k].length_squared() / s.mass[k];
+            }
+            if !s.fixity[k].rotation {
+                e.verlet_correction += s.torque[k].length_squared() / s.inertia[k];
+            }
         }
+        e.verlet_correction *= self.config.dt * self.config.dt / 8.0;
         for b in self.bonds.iter().filter(|b| !b.broken) {
             let r = (s.position[b.ia] - s.position[b.ib]).length();
             e.bond_elastic += b.params.elastic_energy(&b.state, r);
