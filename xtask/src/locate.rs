@@ -37,7 +37,8 @@ fn tokenize(src: &str) -> Vec<(Tok, Pos)> {
     let chars: Vec<char> = src.chars().collect();
     let mut out = Vec::new();
     let (mut i, mut line, mut col) = (0usize, 1usize, 1usize);
-    let advance = |i: &mut usize, line: &mut usize, col: &mut usize, c: char| {
+    let advance = |i: &mut usize, line: &mut usize, col: &mut usize| {
+        let c = chars[*i];
         *i += 1;
         if c == '\n' {
             *line += 1;
@@ -50,69 +51,72 @@ fn tokenize(src: &str) -> Vec<(Tok, Pos)> {
         let c = chars[i];
         let pos = Pos { line, col };
         if c.is_whitespace() {
-            advance(&mut i, &mut line, &mut col, c);
+            advance(&mut i, &mut line, &mut col);
         } else if c == '/' && chars.get(i + 1) == Some(&'/') {
             while i < chars.len() && chars[i] != '\n' {
-                advance(&mut i, &mut line, &mut col, chars[i]);
+                advance(&mut i, &mut line, &mut col);
             }
         } else if c == '/' && chars.get(i + 1) == Some(&'*') {
             let mut depth = 0usize;
             while i < chars.len() {
                 if chars[i] == '/' && chars.get(i + 1) == Some(&'*') {
                     depth += 1;
-                    advance(&mut i, &mut line, &mut col, '/');
-                    advance(&mut i, &mut line, &mut col, '*');
+                    advance(&mut i, &mut line, &mut col);
+                    advance(&mut i, &mut line, &mut col);
                 } else if chars[i] == '*' && chars.get(i + 1) == Some(&'/') {
                     depth -= 1;
-                    advance(&mut i, &mut line, &mut col, '*');
-                    advance(&mut i, &mut line, &mut col, '/');
+                    advance(&mut i, &mut line, &mut col);
+                    advance(&mut i, &mut line, &mut col);
                     if depth == 0 {
                         break;
                     }
                 } else {
-                    advance(&mut i, &mut line, &mut col, chars[i]);
+                    advance(&mut i, &mut line, &mut col);
                 }
             }
         } else if c == '"' {
             let mut s = String::new();
-            advance(&mut i, &mut line, &mut col, c);
+            advance(&mut i, &mut line, &mut col);
             while i < chars.len() && chars[i] != '"' {
                 if chars[i] == '\\' && i + 1 < chars.len() {
-                    advance(&mut i, &mut line, &mut col, '\\');
+                    advance(&mut i, &mut line, &mut col);
                 }
                 s.push(chars[i]);
-                advance(&mut i, &mut line, &mut col, chars[i]);
+                advance(&mut i, &mut line, &mut col);
             }
             if i < chars.len() {
-                advance(&mut i, &mut line, &mut col, '"');
+                advance(&mut i, &mut line, &mut col);
             }
             out.push((Tok::Str(s), pos));
         } else if c == '(' || c == '[' || c == '{' {
             out.push((Tok::Open(c), pos));
-            advance(&mut i, &mut line, &mut col, c);
+            advance(&mut i, &mut line, &mut col);
         } else if c == ')' || c == ']' || c == '}' {
             out.push((Tok::Close, pos));
-            advance(&mut i, &mut line, &mut col, c);
+            advance(&mut i, &mut line, &mut col);
         } else if c == ':' {
             out.push((Tok::Colon, pos));
-            advance(&mut i, &mut line, &mut col, c);
+            advance(&mut i, &mut line, &mut col);
         } else if c == ',' {
             out.push((Tok::Comma, pos));
-            advance(&mut i, &mut line, &mut col, c);
+            advance(&mut i, &mut line, &mut col);
         } else if c.is_alphabetic() || c == '_' {
             let mut s = String::new();
             while i < chars.len() && (chars[i].is_alphanumeric() || chars[i] == '_') {
                 s.push(chars[i]);
-                advance(&mut i, &mut line, &mut col, chars[i]);
+                advance(&mut i, &mut line, &mut col);
             }
             out.push((Tok::Ident(s), pos));
         } else {
             // numbers, signs, chars: one opaque token until a delimiter
             while i < chars.len()
                 && !chars[i].is_whitespace()
-                && !matches!(chars[i], '(' | ')' | '[' | ']' | '{' | '}' | ':' | ',' | '"')
+                && !matches!(
+                    chars[i],
+                    '(' | ')' | '[' | ']' | '{' | '}' | ':' | ',' | '"'
+                )
             {
-                advance(&mut i, &mut line, &mut col, chars[i]);
+                advance(&mut i, &mut line, &mut col);
             }
             out.push((Tok::Other, pos));
         }
@@ -270,12 +274,15 @@ mod tests {
         let src = "Scenario(\n  name: \"x\",\n  rods: [\n    (radius: 1.0, centreline: Straight(start: (0.0, 1.0, 2.0))),\n    (radius: -2.0),\n  ],\n  materials: { \"rod\": (density: 5.0) },\n)";
         let m = locate(src);
         assert_eq!(m.get("name"), Some(&Pos { line: 2, col: 9 }));
-        assert_eq!(m.get("rods[1].radius"), Some(&Pos { line: 5, col: 13 }));
+        assert_eq!(m.get("rods[1].radius"), Some(&Pos { line: 5, col: 14 }));
         assert_eq!(
             m.get("rods[0].centreline.start.1"),
-            Some(&Pos { line: 4, col: 54 })
+            Some(&Pos { line: 4, col: 53 })
         );
-        assert_eq!(m.get("materials.\"rod\".density"), Some(&Pos { line: 7, col: 33 }));
+        assert_eq!(
+            m.get("materials.\"rod\".density"),
+            Some(&Pos { line: 7, col: 33 })
+        );
         assert_eq!(
             position_of(&m, "rods[1].missing"),
             Some(Pos { line: 5, col: 5 })

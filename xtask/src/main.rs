@@ -1,1 +1,91 @@
-fn main() {}
+//! `cargo xtask …`: run scenarios, validate, benchmark.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "cargo xtask",
+    about = "rodflow scenario runner and developer tasks"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run a scenario (default: the built-in scenarios/default.ron).
+    Run {
+        /// Scenario file (RON).
+        scenario: Option<PathBuf>,
+        /// Output directory for the summary (default: out/<scenario name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Parse and validate a scenario and print its time-step table, without running it.
+    Check {
+        /// Scenario file (RON).
+        scenario: Option<PathBuf>,
+    },
+    /// Run the validation cases, print the table, write target/validation/report.json and
+    /// docs/validation.md; exits non-zero if any check fails.
+    Validate {
+        /// Only suites whose name contains this (report.json only; docs/validation.md is
+        /// written by a full run).
+        #[arg(long)]
+        only: Option<String>,
+    },
+    /// Benchmarks side by side with the peer codes when installed.
+    Bench {
+        /// `dem` or `fluid`.
+        what: String,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let root = xtask::workspace_root();
+    let result = match cli.cmd {
+        Cmd::Run {
+            scenario,
+            out,
+            quiet,
+        } => xtask::run::run(scenario.as_deref(), out, quiet),
+        Cmd::Check { scenario } => xtask::run::check(scenario.as_deref()),
+        Cmd::Validate { only } => match xtask::validate::run(&root, only.as_deref()) {
+            Ok(checks) => {
+                print!("{}", xtask::validate::text_table(&checks));
+                let failed = checks.iter().filter(|c| !c.pass()).count();
+                println!(
+                    "{} checks, {} passed, {failed} failed; report: target/validation/report.json{}",
+                    checks.len(),
+                    checks.len() - failed,
+                    if only.is_none() {
+                        ", docs/validation.md"
+                    } else {
+                        ""
+                    }
+                );
+                if failed > 0 {
+                    return ExitCode::FAILURE;
+                }
+                Ok(())
+            }
+            Err(e) => Err(e),
+        },
+        Cmd::Bench { what } => xtask::run::bench(&root, &what),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

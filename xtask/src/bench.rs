@@ -1,0 +1,103 @@
+//! `cargo xtask bench dem|fluid`: rodflow's benchmark cases side by side with the peer codes
+//! (LIGGGHTS 3.8, icoFoam) when they are installed. Figures are rates measured in this run on
+//! this machine; ratios are only meaningful between numbers of one run.
+
+use std::path::Path;
+use std::time::Instant;
+
+use dem_bonds::bench_cases;
+
+use crate::anchors;
+
+/// Steps of settling before the settled-bed timing (the deck runs 20000; LIGGGHTS' bed is at
+/// rest by ~15000).
+const SETTLE_STEPS: u64 = 15_000;
+/// Timed steps of the settled bed.
+const TIMED_STEPS: u64 = 2_000;
+
+fn dem(root: &Path) -> anyhow::Result<()> {
+    let n = 8000;
+    println!(
+        "DEM bench 1: LIGGGHTS anchor deck settle.in, {n} spheres (Hertz + history + CDT), Δt = 1e-5 s"
+    );
+    let t0 = Instant::now();
+    let settled = bench_cases::settled_deck(n, SETTLE_STEPS)?;
+    println!(
+        "  settled {SETTLE_STEPS} steps in {:.1} s (wall, default pool); kinetic energy {:.3e} J",
+        t0.elapsed().as_secs_f64(),
+        settled.energy().kinetic()
+    );
+    let mut rates = Vec::new();
+    for threads in [1, 2] {
+        let mut sys = settled.clone();
+        let r = bench_cases::sphere_steps_per_second(&mut sys, TIMED_STEPS, threads)?;
+        println!(
+            "  rodflow settled bed, {threads} thread(s): {r:.4e} sphere-steps/s ({:.1} ns per sphere-step)",
+            1e9 / r
+        );
+        rates.push(r);
+    }
+    println!("  rodflow 2-thread speed-up: {:.2}×", rates[1] / rates[0]);
+    if anchors::on_path("liggghts") {
+        match anchors::run_liggghts(root, n) {
+            Ok(t) => {
+                println!(
+                    "  LIGGGHTS 3.8 settled phase (steps 15000–20000), 1 process: {:.4e} sphere-steps/s ({:.2} s CPU)",
+                    t.rate(),
+                    t.seconds
+                );
+                println!(
+                    "  ratio rodflow(1 thread) / LIGGGHTS(1 process): {:.2}×",
+                    rates[0] / t.rate()
+                );
+            }
+            Err(e) => println!("  LIGGGHTS run failed: {e:#}"),
+        }
+    } else {
+        println!("  LIGGGHTS not installed (apt-get install liggghts): no ratio");
+    }
+
+    println!("DEM bench 2: 1000 rods × 20 bonded spheres settling in a box");
+    let base = bench_cases::rods_system(1000, 20)?;
+    let mut warm = base.clone();
+    warm.advance(2000)?;
+    let mut rod_rates = Vec::new();
+    for threads in [1, 2] {
+        let mut sys = warm.clone();
+        let r = bench_cases::sphere_steps_per_second(&mut sys, TIMED_STEPS, threads)?;
+        println!("  rodflow rods, {threads} thread(s): {r:.4e} sphere-steps/s");
+        rod_rates.push(r);
+    }
+    println!(
+        "  rodflow 2-thread speed-up: {:.2}×",
+        rod_rates[1] / rod_rates[0]
+    );
+
+    println!("neighbour-list build (linked cells, constant density): O(N) check");
+    let mut prev: Option<(usize, f64)> = None;
+    for n in [1_000, 10_000, 100_000] {
+        let s = bench_cases::neighbor_build_seconds(n, 5, 1)?;
+        let per = s / n as f64 * 1e9;
+        match prev {
+            Some((_, p)) => println!(
+                "  N = {n:>7}: {:.3e} s per build, {per:.1} ns per sphere (×{:.2} vs previous N)",
+                s,
+                per / p
+            ),
+            None => println!(
+                "  N = {n:>7}: {:.3e} s per build, {per:.1} ns per sphere",
+                s
+            ),
+        }
+        prev = Some((n, per));
+    }
+    Ok(())
+}
+
+/// Runs the named benchmark group.
+pub fn bench(root: &Path, what: &str) -> anyhow::Result<()> {
+    match what {
+        "dem" => dem(root),
+        other => anyhow::bail!("unknown bench `{other}` (known: dem)"),
+    }
+}

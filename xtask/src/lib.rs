@@ -1,0 +1,19 @@
+//! rodflow's scenario runner and developer tasks (`cargo xtask run|check|validate|bench`).
+//!
+//! The library half holds the scenario schema (RON) and the tasks, so they can be tested;
+//! `main.rs` is the command line.
+
+pub mod anchors;
+pub mod bench;
+pub mod locate;
+pub mod run;
+pub mod scenario;
+pub mod validate;
+
+/// The workspace root (the directory holding the top-level `Cargo.toml`).
+pub fn workspace_root() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lives one level below the workspace root")
+        .to_path_buf()
+}
