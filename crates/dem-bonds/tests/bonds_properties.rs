@@ -108,6 +108,40 @@ proptest! {
         prop_assert!(net_l.length() <= tol_l, "net internal moment {} > {tol_l}", net_l.length());
     }
 
+    /// The integrator conserves the linear and angular momentum of a free, tumbling, damped rod
+    /// to round-off: each kick applies balanced internal loads (Σ F = 0, Σ (τ + x × F) = 0) and
+    /// the drift `x += v Δt` leaves Σ m x × v unchanged.
+    #[test]
+    fn free_rod_conserves_momentum_and_angular_momentum(
+        n in 2usize..12,
+        bends in proptest::collection::vec((-0.7..0.7f64, -3.1..3.1f64), 12),
+        beta in 0.0..0.5f64,
+        vels in proptest::collection::vec((v3(), v3()), 12),
+    ) {
+        let rod = polyline_rod(n, &bends);
+        let Some(mut sys) = system(&rod, beta, 0.9) else { return Ok(()) };
+        for (id, (v, w)) in vels.iter().take(n).enumerate() {
+            sys.set_velocity(id as u64, *v * 0.05, *w * 5e4).unwrap();
+        }
+        let moments = |s: &DemSystem| {
+            let sp = s.spheres();
+            let p: DVec3 = (0..sp.len()).map(|k| sp.mass[k] * sp.velocity[k]).sum();
+            let l: DVec3 = (0..sp.len())
+                .map(|k| sp.mass[k] * sp.position[k].cross(sp.velocity[k]) + sp.inertia[k] * sp.omega[k])
+                .sum();
+            let p_scale: f64 = (0..sp.len()).map(|k| sp.mass[k] * sp.velocity[k].length()).sum();
+            let l_scale: f64 = (0..sp.len())
+                .map(|k| sp.mass[k] * sp.position[k].length() * sp.velocity[k].length() + sp.inertia[k] * sp.omega[k].length())
+                .sum();
+            (p, l, p_scale, l_scale)
+        };
+        let (p0, l0, ps, ls) = moments(&sys);
+        sys.advance(2000).unwrap();
+        let (p1, l1, _, _) = moments(&sys);
+        prop_assert!((p1 - p0).length() <= 1e-11 * ps, "momentum changed by {:e} (scale {ps:e})", (p1 - p0).length());
+        prop_assert!((l1 - l0).length() <= 1e-10 * ls, "angular momentum changed by {:e} (scale {ls:e})", (l1 - l0).length());
+    }
+
     /// Objectivity: a rigidly rotated and translated deformed bond (positions, velocities,
     /// spins and the stored incremental vectors) gives the rotated loads and history, with
     /// unchanged magnitudes.
