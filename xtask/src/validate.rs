@@ -28,17 +28,25 @@ pub fn suites() -> Vec<Suite> {
     ]
 }
 
-/// Formats checks as a fixed-width text table.
+/// Formats checks as a text table with columns sized to their contents.
 pub fn text_table(checks: &[Check]) -> String {
+    let wc = checks.iter().map(|c| c.case.chars().count()).max().unwrap_or(4).max(4);
+    let wq = checks.iter().map(|c| c.quantity.chars().count()).max().unwrap_or(8).max(8);
+    let pad = |s: &str, w: usize| format!("{s}{}", " ".repeat(w.saturating_sub(s.chars().count())));
     let mut s = format!(
-        "{:<34} {:<40} {:>13} {:>13} {:>10} {:>10}  {}\n",
-        "case", "quantity", "reference", "measured", "error", "tolerance", "pass"
+        "{} {} {:>13} {:>13} {:>10} {:>10}  pass\n",
+        pad("case", wc),
+        pad("quantity", wq),
+        "reference",
+        "measured",
+        "error",
+        "tolerance"
     );
     for c in checks {
         s += &format!(
-            "{:<34} {:<40} {:>13.6e} {:>13.6e} {:>10.3e} {:>10.3e}  {}\n",
-            c.case,
-            c.quantity,
+            "{} {} {:>13.6e} {:>13.6e} {:>10.3e} {:>10.3e}  {}\n",
+            pad(&c.case, wc),
+            pad(&c.quantity, wq),
             c.reference,
             c.measured,
             c.error(),
