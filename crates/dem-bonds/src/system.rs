@@ -379,10 +379,11 @@ fn time_step_report(
                 m.contact_shear_modulus(),
                 m.contact.poisson_ratio,
             );
-        if dt < rayleigh.limit {
+        // Ties keep the first sphere (round-off must not pick an arbitrary later one).
+        if dt < rayleigh.limit * (1.0 - 1e-12) {
             rayleigh.limit = dt;
             rayleigh.detail = format!(
-                "sphere {} (material {}, r_p = {:e} m, contact G = {:e} Pa)",
+                "sphere {} (material {}, r_p = {:.4e} m, contact G = {:.4e} Pa)",
                 spheres.id[k],
                 spheres.material[k],
                 spheres.radius[k],
@@ -410,7 +411,7 @@ fn time_step_report(
             s.inertia[b.ib],
         );
         for (c, l) in bond.iter_mut().zip(lim) {
-            if l < c.limit {
+            if l < c.limit * (1.0 - 1e-12) {
                 c.limit = l;
                 c.detail = format!(
                     "bond ({}, {}) of rod {} (beta = {})",
