@@ -677,7 +677,13 @@ fn b6_run(
             emax = emax.max(e);
         }
         if let Err(err) = res {
-            return Ok((emax / e0, Some(err.to_string())));
+            let msg = match &err {
+                DemError::Unstable { step, channel, .. } => {
+                    format!("unstable at step {step}, dominant {channel}")
+                }
+                other => other.to_string(),
+            };
+            return Ok((emax / e0, Some(msg)));
         }
     }
     Ok((emax / e0, None))
@@ -762,10 +768,7 @@ pub fn b6_stable_step() -> Vec<Check> {
         match b6_run(beta, criterion, fraction, excite) {
             Ok((ratio, stop)) => {
                 let q = match stop {
-                    Some(msg) if !stable => format!(
-                        "{quantity} (stopped: {})",
-                        msg.split(';').next().unwrap_or("")
-                    ),
+                    Some(msg) if !stable => format!("{quantity} (stopped: {msg})"),
                     Some(msg) => format!("{quantity} (UNEXPECTED STOP: {msg})"),
                     None => quantity.to_string(),
                 };
