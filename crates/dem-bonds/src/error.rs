@@ -182,6 +182,27 @@ pub enum DemError {
         /// The limiting criterion.
         criterion: Criterion,
     },
+    /// A sphere centre left the domain box during the run (no wall kept it in).
+    #[error(
+        "step {step}: sphere {sphere_id} ({owner}) left the domain [{}, {}]: centre {}, velocity {} m/s",
+        fmt_vec(*min), fmt_vec(*max), fmt_vec(*position), fmt_vec(*velocity)
+    )]
+    LeftDomain {
+        /// Step count at which the check failed (after the step).
+        step: u64,
+        /// Offending sphere.
+        sphere_id: SphereId,
+        /// Its owner.
+        owner: Owner,
+        /// Its centre (m).
+        position: DVec3,
+        /// Its velocity (m/s).
+        velocity: DVec3,
+        /// Domain lower corner.
+        min: DVec3,
+        /// Domain upper corner.
+        max: DVec3,
+    },
     /// The run blew up: a non-finite state or a speed above the configured bound.
     #[error(
         "unstable at step {step}: sphere {sphere_id} ({owner}) at {}: {criterion}; dominant force channel: {channel} ({magnitude:e} N)",

@@ -977,15 +977,42 @@ impl DemSystem {
     fn check_stability(&self) -> Result<(), DemError> {
         let s = &self.spheres;
         let vmax = self.max_speed;
+        let (lo, hi) = (self.config.domain_min, self.config.domain_max);
+        let outside = |k: usize| s.position[k].cmplt(lo).any() || s.position[k].cmpgt(hi).any();
         let bad = |k: usize| {
             !(s.position[k].is_finite()
                 && s.velocity[k].is_finite()
                 && s.omega[k].is_finite()
                 && s.velocity[k].length() <= vmax
                 && s.omega[k].length() * s.radius[k] <= vmax)
+                || outside(k)
         };
         if !par::any(s.len(), bad) {
             return Ok(());
+        }
+        let unstable = (0..s.len()).any(|k| {
+            !(s.position[k].is_finite()
+                && s.velocity[k].is_finite()
+                && s.omega[k].is_finite()
+                && s.velocity[k].length() <= vmax
+                && s.omega[k].length() * s.radius[k] <= vmax)
+        });
+        if !unstable {
+            // A well-behaved sphere whose centre crossed the domain box (a missing wall, or an
+            // escape through a gap): LIGGGHTS stops with "lost atoms" likewise.
+            let k = (0..s.len())
+                .filter(|&k| outside(k))
+                .min_by_key(|&k| s.id[k])
+                .expect("some sphere is outside");
+            return Err(DemError::LeftDomain {
+                step: self.steps,
+                sphere_id: s.id[k],
+                owner: self.owners_by_id[s.id[k] as usize],
+                position: s.position[k],
+                velocity: s.velocity[k],
+                min: lo,
+                max: hi,
+            });
         }
         // Diagnose: the lowest id with a non-finite state, else the fastest sphere.
         let mut pick: Option<(usize, String)> = None;

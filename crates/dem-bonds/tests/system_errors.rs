@@ -354,3 +354,49 @@ fn too_large_step_blow_up_names_the_bond_normal_channel() {
         other => panic!("expected Unstable, got {other:?}"),
     }
 }
+
+#[test]
+fn sphere_leaving_the_domain_during_a_run_stops_it_with_a_diagnosis() {
+    // A free sphere 2 µm from the +x face of the ±1 mm domain, moving out at 1 mm/s, no walls:
+    // it must be reported at the step its centre crosses x = 1 mm, not lost silently.
+    let dt = ok_dt(&[straight_rod(2, false)]);
+    let x0 = 1e-3 - 2e-6;
+    let v = 1e-3;
+    let free = FreeSphereSpec {
+        material: 0,
+        radius: 1e-6,
+        position: DVec3::new(x0, 0.0, 0.0),
+        velocity: DVec3::new(v, 0.0, 0.0),
+        omega: DVec3::ZERO,
+        fixity: Default::default(),
+    };
+    let mut sys = DemSystem::new(
+        config(dt, DVec3::ZERO, false),
+        vec![material(0.0)],
+        &[],
+        &[free],
+    )
+    .expect("valid start");
+    let expected_step = ((1e-3 - x0) / (v * dt)).ceil() as u64;
+    match sys.advance(10 * expected_step) {
+        Err(DemError::LeftDomain {
+            step,
+            sphere_id,
+            owner,
+            position,
+            ..
+        }) => {
+            assert_eq!(sphere_id, 0);
+            assert_eq!(owner, Owner::Free { index: 0 });
+            assert!(
+                position.x > 1e-3,
+                "reported centre {position} must be outside"
+            );
+            assert!(
+                step.abs_diff(expected_step) <= 1,
+                "stop step: expected {expected_step} ± 1, got {step}"
+            );
+        }
+        other => panic!("expected LeftDomain, got {other:?}"),
+    }
+}
