@@ -338,44 +338,10 @@ fn validate(l: &Loaded) -> Result<(), ScenarioError> {
         return Err(l.invalid("gravity", fmt3(&s.gravity), "must be finite"));
     }
     check_contact(l, "wall_material", &s.wall_material)?;
+    // Rod-material ranges are checked by dem-bonds (mapped back to positions by
+    // `run::locate_dem_error`); only the contact part is checked here, by contact-hertz.
     for (name, m) in &s.materials {
-        let p = format!("materials.{name:?}");
-        for (field, v, ok, why) in [
-            (
-                "bond_youngs_modulus",
-                m.bond_youngs_modulus,
-                m.bond_youngs_modulus > 0.0,
-                "must be > 0",
-            ),
-            (
-                "bond_poisson_ratio",
-                m.bond_poisson_ratio,
-                m.bond_poisson_ratio > -1.0 && m.bond_poisson_ratio < 0.5,
-                "must be in (-1, 0.5)",
-            ),
-            ("density", m.density, m.density > 0.0, "must be > 0"),
-            (
-                "bond_damping",
-                m.bond_damping,
-                m.bond_damping >= 0.0,
-                "must be >= 0",
-            ),
-        ] {
-            if !(v.is_finite() && ok) {
-                return Err(l.invalid(&format!("{p}.{field}"), v, why));
-            }
-        }
-        check_contact(l, &format!("{p}.contact"), &m.contact)?;
-        if let Some(b) = m.breakage {
-            for (field, v) in [
-                ("normal_strength", b.normal_strength),
-                ("shear_strength", b.shear_strength),
-            ] {
-                if !(v.is_finite() && v > 0.0) {
-                    return Err(l.invalid(&format!("{p}.breakage.{field}"), v, "must be > 0"));
-                }
-            }
-        }
+        check_contact(l, &format!("materials.{name:?}.contact"), &m.contact)?;
     }
     for (k, w) in s.walls.iter().enumerate() {
         w.shape.validate(&w.name).map_err(|e| match e {
@@ -399,72 +365,6 @@ fn validate(l: &Loaded) -> Result<(), ScenarioError> {
                 format!("{:?}", r.material),
                 format!("no such material (defined: {})", known.join(", ")),
             ));
-        }
-        if !(r.radius.is_finite() && r.radius > 0.0) {
-            return Err(l.invalid(&format!("{p}.radius"), r.radius, "must be > 0"));
-        }
-        let n = match &r.centreline {
-            CentrelineSpec::Straight {
-                start,
-                direction,
-                spheres,
-            } => {
-                if !vec3_finite(start) {
-                    return Err(l.invalid(
-                        &format!("{p}.centreline.start"),
-                        fmt3(start),
-                        "must be finite",
-                    ));
-                }
-                let len2: f64 = direction.iter().map(|x| x * x).sum();
-                if !(vec3_finite(direction) && len2 > 0.0) {
-                    return Err(l.invalid(
-                        &format!("{p}.centreline.direction"),
-                        fmt3(direction),
-                        "must be finite and non-zero",
-                    ));
-                }
-                *spheres
-            }
-            CentrelineSpec::Polyline { points, spheres } => {
-                if points.len() < 2 {
-                    return Err(l.invalid(
-                        &format!("{p}.centreline.points"),
-                        format!("{} point(s)", points.len()),
-                        "a polyline needs at least two points",
-                    ));
-                }
-                if let Some(i) = points.iter().position(|q| !vec3_finite(q)) {
-                    return Err(l.invalid(
-                        &format!("{p}.centreline.points[{i}]"),
-                        fmt3(&points[i]),
-                        "must be finite",
-                    ));
-                }
-                *spheres
-            }
-        };
-        if n == 0 {
-            return Err(l.invalid(
-                &format!("{p}.centreline.spheres"),
-                0,
-                "a rod needs at least one sphere",
-            ));
-        }
-        if let Some(&c) = r.clamped.iter().find(|&&c| c >= n) {
-            return Err(l.invalid(
-                &format!("{p}.clamped"),
-                c,
-                format!("the rod has {n} spheres (0..{n})"),
-            ));
-        }
-        for (field, v) in [
-            ("velocity", &r.velocity),
-            ("angular_velocity", &r.angular_velocity),
-        ] {
-            if !vec3_finite(v) {
-                return Err(l.invalid(&format!("{p}.{field}"), fmt3(v), "must be finite"));
-            }
         }
     }
     let t = &s.time;

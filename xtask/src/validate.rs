@@ -30,8 +30,18 @@ pub fn suites() -> Vec<Suite> {
 
 /// Formats checks as a text table with columns sized to their contents.
 pub fn text_table(checks: &[Check]) -> String {
-    let wc = checks.iter().map(|c| c.case.chars().count()).max().unwrap_or(4).max(4);
-    let wq = checks.iter().map(|c| c.quantity.chars().count()).max().unwrap_or(8).max(8);
+    let wc = checks
+        .iter()
+        .map(|c| c.case.chars().count())
+        .max()
+        .unwrap_or(4)
+        .max(4);
+    let wq = checks
+        .iter()
+        .map(|c| c.quantity.chars().count())
+        .max()
+        .unwrap_or(8)
+        .max(8);
     let pad = |s: &str, w: usize| format!("{s}{}", " ".repeat(w.saturating_sub(s.chars().count())));
     let mut s = format!(
         "{} {} {:>13} {:>13} {:>10} {:>10}  pass\n",

@@ -184,8 +184,8 @@ pub enum DemError {
     },
     /// A sphere centre left the domain box during the run (no wall kept it in).
     #[error(
-        "step {step}: sphere {sphere_id} ({owner}) left the domain [{}, {}]: centre {}, velocity {} m/s",
-        fmt_vec(*min), fmt_vec(*max), fmt_vec(*position), fmt_vec(*velocity)
+        "step {step}: sphere {sphere_id} ({owner}) left the domain box: centre {}, velocity {} m/s",
+        fmt_vec(*position), fmt_vec(*velocity)
     )]
     LeftDomain {
         /// Step count at which the check failed (after the step).
@@ -198,10 +198,6 @@ pub enum DemError {
         position: DVec3,
         /// Its velocity (m/s).
         velocity: DVec3,
-        /// Domain lower corner.
-        min: DVec3,
-        /// Domain upper corner.
-        max: DVec3,
     },
     /// The run blew up: a non-finite state or a speed above the configured bound.
     #[error(

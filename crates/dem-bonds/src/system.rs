@@ -1010,8 +1010,6 @@ impl DemSystem {
                 owner: self.owners_by_id[s.id[k] as usize],
                 position: s.position[k],
                 velocity: s.velocity[k],
-                min: lo,
-                max: hi,
             });
         }
         // Diagnose: the lowest id with a non-finite state, else the fastest sphere.
