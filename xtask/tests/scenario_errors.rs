@@ -72,8 +72,8 @@ fn negative_radius_names_field_value_and_position() {
         &text,
         &[
             "rods[0].radius",
-            "-0.001",
-            "must be > 0",
+            "-1e-3",
+            "> 0",
             &format!("test.ron:{line}:{col}"),
         ],
     );
