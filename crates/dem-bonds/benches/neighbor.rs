@@ -2,7 +2,7 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 #[allow(unused_imports)]
-use dem_bonds::{error, material, neighbor, rod, spheres, system};
+use dem_bonds::{contacts, error, material, neighbor, rod, spheres, system};
 
 #[allow(dead_code)]
 #[path = "../src/bench_cases.rs"]

@@ -324,3 +324,239 @@ pub enum BenchError {
     #[error("bench: {0}")]
     Dem(#[from] DemError),
 }
+
+/// The deck's spheres at insertion as bare [`Spheres`] (ids 0..n, material 0), for the
+/// contact-only cases.
+pub fn deck_spheres(n: usize) -> crate::spheres::Spheres {
+    let centres = random_insertion(
+        n,
+        DECK_RADIUS,
+        DVec3::new(0.002, 0.002, 0.002),
+        DVec3::new(0.098, 0.098, 0.198),
+        32_452_867,
+    );
+    let mut s = crate::spheres::Spheres::default();
+    let m = 4.0 / 3.0 * std::f64::consts::PI * DECK_RADIUS.powi(3) * 2500.0;
+    for (k, x) in centres.into_iter().enumerate() {
+        s.id.push(k as SphereId);
+        s.rod.push(u32::MAX);
+        s.material.push(0);
+        s.radius.push(DECK_RADIUS);
+        s.mass.push(m);
+        s.inertia.push(0.4 * m * DECK_RADIUS * DECK_RADIUS);
+        s.position.push(x);
+        s.velocity.push(DVec3::new(0.0, 0.0, -0.5));
+        s.omega.push(DVec3::ZERO);
+        s.orientation.push(glam::DQuat::IDENTITY);
+        s.force.push(DVec3::ZERO);
+        s.torque.push(DVec3::ZERO);
+        s.external_force.push(DVec3::ZERO);
+        s.external_torque.push(DVec3::ZERO);
+        s.fixity.push(Default::default());
+    }
+    s
+}
+
+/// The deck's contact model (walls and skin of settle.in).
+pub fn deck_contact_model() -> crate::contacts::ContactModel {
+    crate::contacts::ContactModel::new(
+        vec![deck_contact_material()],
+        open_box(0.1, 0.1),
+        deck_contact_material(),
+        DECK_SKIN,
+    )
+}
+
+/// One velocity-Verlet step of free spheres under gravity `g` and contacts only (no bonds, no
+/// orientation): the contact-only driver of the `contacts` bench. `s.force` / `s.torque` must
+/// hold the forces of the current state on entry and hold the new ones on exit.
+pub fn contact_only_step(
+    model: &mut crate::contacts::ContactModel,
+    s: &mut crate::spheres::Spheres,
+    dt: f64,
+    g: DVec3,
+) -> crate::contacts::ContactStats {
+    let h = 0.5 * dt;
+    for k in 0..s.len() {
+        s.velocity[k] += s.force[k] * (h / s.mass[k]);
+        s.omega[k] += s.torque[k] * (h / s.inertia[k]);
+        s.position[k] += s.velocity[k] * dt;
+    }
+    let mut force = std::mem::take(&mut s.force);
+    let mut torque = std::mem::take(&mut s.torque);
+    for (f, &m) in force.iter_mut().zip(&s.mass) {
+        *f = g * m;
+    }
+    torque.fill(DVec3::ZERO);
+    let stats = model.accumulate(s, dt, &mut force, &mut torque);
+    s.force = force;
+    s.torque = torque;
+    for k in 0..s.len() {
+        s.velocity[k] += s.force[k] * (h / s.mass[k]);
+        s.omega[k] += s.torque[k] * (h / s.inertia[k]);
+    }
+    stats
+}
+
+/// Directory for cached bench states: `$CARGO_TARGET_DIR/rodflow-bench`, else the workspace's
+/// `target/rodflow-bench`.
+pub fn cache_dir() -> std::path::PathBuf {
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target"));
+    target.join("rodflow-bench")
+}
+
+/// Little-endian binary writer/reader of the contact-only bench state (no extra dependency).
+mod state_file {
+    use crate::contacts::{ContactState, PairHistoryRecord, WallHistoryRecord};
+    use crate::spheres::Spheres;
+    use contact_hertz::TangentialHistory;
+    use glam::DVec3;
+    use std::io::{self, Read, Write};
+
+    const MAGIC: &[u8; 8] = b"RFDECK01";
+
+    fn w_u64(w: &mut impl Write, v: u64) -> io::Result<()> {
+        w.write_all(&v.to_le_bytes())
+    }
+    fn w_vec(w: &mut impl Write, v: DVec3) -> io::Result<()> {
+        for c in v.to_array() {
+            w.write_all(&c.to_bits().to_le_bytes())?;
+        }
+        Ok(())
+    }
+    fn r_u64(r: &mut impl Read) -> io::Result<u64> {
+        let mut b = [0u8; 8];
+        r.read_exact(&mut b)?;
+        Ok(u64::from_le_bytes(b))
+    }
+    fn r_vec(r: &mut impl Read) -> io::Result<DVec3> {
+        Ok(DVec3::new(
+            f64::from_bits(r_u64(r)?),
+            f64::from_bits(r_u64(r)?),
+            f64::from_bits(r_u64(r)?),
+        ))
+    }
+
+    /// Writes positions, velocities, spins, forces, torques (by storage index) and the state.
+    pub fn write(w: &mut impl Write, s: &Spheres, state: &ContactState) -> io::Result<()> {
+        w.write_all(MAGIC)?;
+        w_u64(w, s.len() as u64)?;
+        for k in 0..s.len() {
+            for v in [
+                s.position[k],
+                s.velocity[k],
+                s.omega[k],
+                s.force[k],
+                s.torque[k],
+            ] {
+                w_vec(w, v)?;
+            }
+        }
+        w_u64(w, state.reference.len() as u64)?;
+        for &(id, x) in &state.reference {
+            w_u64(w, id)?;
+            w_vec(w, x)?;
+        }
+        w_u64(w, state.pairs.len() as u64)?;
+        for p in &state.pairs {
+            w_u64(w, p.i)?;
+            w_u64(w, p.j)?;
+            w_vec(w, p.history.shear)?;
+        }
+        w_u64(w, state.walls.len() as u64)?;
+        for h in &state.walls {
+            w_u64(w, h.sphere)?;
+            w_u64(w, (h.wall as u64) << 32 | h.feature as u64)?;
+            w_vec(w, h.history.shear)?;
+        }
+        Ok(())
+    }
+
+    /// Reads what [`write`] wrote into `s` (which must have the same number of spheres).
+    pub fn read(r: &mut impl Read, s: &mut Spheres) -> io::Result<ContactState> {
+        let bad = |m: &str| io::Error::new(io::ErrorKind::InvalidData, m.to_string());
+        let mut magic = [0u8; 8];
+        r.read_exact(&mut magic)?;
+        if &magic != MAGIC {
+            return Err(bad("not a rodflow deck state"));
+        }
+        if r_u64(r)? != s.len() as u64 {
+            return Err(bad("sphere count differs"));
+        }
+        for k in 0..s.len() {
+            s.position[k] = r_vec(r)?;
+            s.velocity[k] = r_vec(r)?;
+            s.omega[k] = r_vec(r)?;
+            s.force[k] = r_vec(r)?;
+            s.torque[k] = r_vec(r)?;
+        }
+        let mut state = ContactState::default();
+        for _ in 0..r_u64(r)? {
+            let id = r_u64(r)?;
+            state.reference.push((id, r_vec(r)?));
+        }
+        for _ in 0..r_u64(r)? {
+            let (i, j) = (r_u64(r)?, r_u64(r)?);
+            let shear = r_vec(r)?;
+            state.pairs.push(PairHistoryRecord {
+                i,
+                j,
+                history: TangentialHistory { shear },
+            });
+        }
+        for _ in 0..r_u64(r)? {
+            let sphere = r_u64(r)?;
+            let wf = r_u64(r)?;
+            let shear = r_vec(r)?;
+            state.walls.push(WallHistoryRecord {
+                sphere,
+                wall: (wf >> 32) as u32,
+                feature: wf as u32,
+                history: TangentialHistory { shear },
+            });
+        }
+        Ok(state)
+    }
+}
+
+/// The deck settled for `steps` steps by the contact-only driver ([`contact_only_step`]), with
+/// its contact model (histories included). Cached in [`cache_dir`] (keyed by `n` and `steps`):
+/// the first call settles and writes the file, later calls read it and continue exactly.
+pub fn settled_deck_contacts(
+    n: usize,
+    steps: u64,
+) -> (crate::spheres::Spheres, crate::contacts::ContactModel) {
+    let g = DVec3::new(0.0, 0.0, -9.81);
+    let mut s = deck_spheres(n);
+    let mut model = deck_contact_model();
+    let path = cache_dir().join(format!("deck-contacts-{n}-{steps}.bin"));
+    if let Ok(f) = std::fs::File::open(&path) {
+        let mut r = std::io::BufReader::new(f);
+        if let Ok(state) = state_file::read(&mut r, &mut s)
+            && model.import_state(&state, &s).is_ok()
+        {
+            return (s, model);
+        }
+        s = deck_spheres(n);
+        model = deck_contact_model();
+    }
+    // Forces of the initial state (history not advanced), then settle.
+    let (mut f, mut t) = (vec![DVec3::ZERO; s.len()], vec![DVec3::ZERO; s.len()]);
+    for (fk, &m) in f.iter_mut().zip(&s.mass) {
+        *fk = g * m;
+    }
+    model.accumulate(&s, 0.0, &mut f, &mut t);
+    s.force = f;
+    s.torque = t;
+    for _ in 0..steps {
+        contact_only_step(&mut model, &mut s, DECK_DT, g);
+    }
+    let _ = std::fs::create_dir_all(cache_dir());
+    if let Ok(f) = std::fs::File::create(&path) {
+        let mut w = std::io::BufWriter::new(f);
+        let _ = state_file::write(&mut w, &s, &model.export_state());
+    }
+    (s, model)
+}

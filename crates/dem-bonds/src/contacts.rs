@@ -34,11 +34,12 @@
 // CSR walks index several parallel arrays by the same position.
 #![allow(clippy::needless_range_loop)]
 
+mod kernel;
+
 use crate::neighbor::NeighborList;
 use crate::spheres::{SphereId, Spheres};
 use contact_hertz::{
-    ContactError, ContactForce, ContactKinematics, Material, PairCoefficients, TangentialHistory,
-    contact_force,
+    ContactError, ContactKinematics, Material, PairCoefficients, TangentialHistory, contact_force,
 };
 use geometry::{Geometry, GeometryError, SurfaceContact, Wall};
 use glam::DVec3;
@@ -187,7 +188,6 @@ struct FeatureHistory {
 struct Reaction {
     force: DVec3,
     torque: DVec3,
-    active: bool,
 }
 
 /// Per-slot sum of a sphere's own pairs, for the parallel gather.
@@ -196,6 +196,70 @@ struct OwnSum {
     force: DVec3,
     torque: DVec3,
     active: bool,
+}
+
+/// Slots per chunk of the pair pass (the chunk's active contacts stay in L1/L2).
+const CHUNK_SLOTS: usize = 256;
+
+/// The touching pairs of a chunk of slots and their kernel outputs (reused scratch).
+#[derive(Debug, Clone, Default)]
+struct ActiveBuf {
+    /// The touching pairs, in pair order.
+    act: Vec<kernel::Active>,
+    /// Kernel outputs, one per entry of `act`.
+    out: Vec<kernel::PairOut>,
+}
+
+impl ActiveBuf {
+    /// Collects the touching pairs of slots `s0..s1` (sphere_sphere's condition
+    /// `0 < |x_s − x_t|² < (r_s + r_t)²`) and zeroes the histories of the others. `p_base` is
+    /// the index of the first pair of `shear`.
+    fn collect(
+        &mut self,
+        rows: &[kernel::Row],
+        nl: &NeighborList,
+        s0: usize,
+        s1: usize,
+        p_base: usize,
+        shear: &mut [DVec3],
+    ) {
+        let ps = &nl.pair_start()[s0..=s1];
+        let (q0, q1) = (ps[0] as usize, ps[s1 - s0] as usize);
+        let pj = &nl.pair_second_slot()[q0..q1];
+        let shear = &mut shear[q0 - p_base..q1 - p_base];
+        let act = &mut self.act;
+        act.resize(q1 - q0, kernel::Active::default());
+        let mut w = 0usize;
+        for (ds, win) in ps.windows(2).enumerate() {
+            let (p0, p1) = (win[0] as usize - q0, win[1] as usize - q0);
+            if p0 == p1 {
+                continue;
+            }
+            let s = (s0 + ds) as u32;
+            let (xa, ra) = (rows[s as usize].x, rows[s as usize].r);
+            let hs = &mut shear[p0..p1];
+            for (i, (&t, h)) in pj[p0..p1].iter().zip(hs.iter_mut()).enumerate() {
+                let row = &rows[t as usize];
+                let d = xa - row.x;
+                let rsum = ra + row.r;
+                let dist2 = d.length_squared();
+                let hit = dist2 < rsum * rsum && dist2 > 0.0;
+                if let Some(e) = act.get_mut(w) {
+                    *e = kernel::Active {
+                        s,
+                        t,
+                        h: (q0 - p_base + p0 + i) as u32,
+                    };
+                }
+                w += usize::from(hit);
+                if !hit {
+                    *h = DVec3::ZERO;
+                }
+            }
+        }
+        act.truncate(w);
+        self.out.resize(w, kernel::PairOut::default());
+    }
 }
 
 /// Hertz–Mindlin–CDT contact forces over a Verlet neighbour list, with history (seed eq 9).
@@ -209,19 +273,21 @@ pub struct ContactModel {
     neighbor: NeighborList,
     shear: Vec<DVec3>,
     wall_hist: Vec<Vec<FeatureHistory>>,
+    rows: Vec<kernel::Row>,
+    row_mat: Vec<u32>,
+    sum_f: Vec<DVec3>,
+    sum_t: Vec<DVec3>,
     reaction: Vec<Reaction>,
+    reaction_on: Vec<bool>,
     own: Vec<OwnSum>,
+    scratch: Vec<ActiveBuf>,
     built_ids: Vec<SphereId>,
     pending: Option<ContactState>,
 }
 
-/// Read-only view of everything a contact evaluation needs.
+/// Read-only view of everything a contact evaluation needs (sphere data in slot order).
 struct Ctx<'a> {
-    x: &'a [DVec3],
-    r: &'a [f64],
-    m: &'a [f64],
-    v: &'a [DVec3],
-    w: &'a [DVec3],
+    rows: &'a [kernel::Row],
     mat: &'a [u32],
     coef: &'a [PairCoefficients],
     wall_coef: &'a [PairCoefficients],
@@ -231,74 +297,102 @@ struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    /// Force of pair `(a, b)` with its history `shear` (updated; zeroed when not touching).
-    /// Returns the force and the overlap ratio when touching.
-    #[inline(always)]
-    fn pair(&self, a: usize, b: usize, shear: &mut DVec3) -> Option<(ContactForce, f64)> {
-        let (xa, xb) = (self.x[a], self.x[b]);
-        let (ra, rb) = (self.r[a], self.r[b]);
-        let sum = ra + rb;
-        if (xa - xb).length_squared() >= sum * sum {
-            *shear = DVec3::ZERO;
-            return None;
+    /// The kernel's view of the spheres.
+    #[inline]
+    fn sphere_data(&self) -> kernel::SphereData<'_> {
+        kernel::SphereData {
+            rows: self.rows,
+            mat: self.mat,
+            coef: self.coef,
+            n_mat: self.n_mat,
         }
-        let Some(kin) = ContactKinematics::sphere_sphere(
-            xa, xb, ra, rb, self.m[a], self.m[b], self.v[a], self.v[b], self.w[a], self.w[b],
-        ) else {
-            *shear = DVec3::ZERO;
-            return None;
-        };
-        let coef = &self.coef[self.mat[a] as usize * self.n_mat + self.mat[b] as usize];
-        let mut h = TangentialHistory { shear: *shear };
-        let cf = contact_force(coef, &kin, &mut h, self.dt);
-        *shear = h.shear;
-        Some((cf, kin.overlap / ra.min(rb)))
     }
 
-    /// Adds the wall forces of sphere `k` (candidates `cands`, histories `hists`) to `f`, `t`.
+    /// Adds the wall forces of the sphere at slot `s` (candidates `cands`, histories `hists`)
+    /// to `f`, `t`. Each candidate's features are summed from zero, then added.
     #[inline]
     #[allow(clippy::too_many_arguments)]
     fn walls_of(
         &self,
-        k: usize,
+        s: usize,
         cands: &[u32],
         hists: &mut [Vec<FeatureHistory>],
-        old: &mut Vec<FeatureHistory>,
         f: &mut DVec3,
         t: &mut DVec3,
         stats: &mut ContactStats,
     ) {
-        let (x, r) = (self.x[k], self.r[k]);
-        let (m, v, w) = (self.m[k], self.v[k], self.w[k]);
-        let coef = &self.wall_coef[self.mat[k] as usize];
+        let row = &self.rows[s];
+        let (x, r, m, v, w) = (row.x, row.r, row.m, row.v, row.w);
+        let coef = &self.wall_coef[self.mat[s] as usize];
         for (&wi, hist) in cands.iter().zip(hists.iter_mut()) {
-            old.clear();
-            old.append(hist);
             let mut acc_f = DVec3::ZERO;
             let mut acc_t = DVec3::ZERO;
             let mut any = false;
-            self.walls[wi as usize]
-                .shape
-                .for_each_contact(x, r, &mut |sc: SurfaceContact| {
-                    let Some(kin) = ContactKinematics::sphere_wall(&sc, r, m, v, w) else {
-                        return;
-                    };
+            let mut contact = |sc: SurfaceContact, h: &mut TangentialHistory| {
+                let kin = ContactKinematics::sphere_wall(&sc, r, m, v, w)?;
+                let cf = contact_force(coef, &kin, h, self.dt);
+                acc_f += cf.force_i;
+                acc_t += cf.torque_i;
+                any = true;
+                stats.wall_contacts += 1;
+                stats.max_overlap_ratio = stats.max_overlap_ratio.max(kin.overlap / r);
+                Some(())
+            };
+            let shape = &self.walls[wi as usize].shape;
+            let old_len = hist.len();
+            if old_len <= 64 {
+                // Existing features are updated in place (marked in `seen`), new ones appended;
+                // old ones not touched this step are dropped afterwards.
+                let mut seen: u64 = 0;
+                shape.for_each_contact(x, r, &mut |sc: SurfaceContact| match hist[..old_len]
+                    .iter()
+                    .position(|o| o.feature == sc.feature)
+                {
+                    Some(i) => {
+                        if contact(sc, &mut hist[i].history).is_some() {
+                            seen |= 1 << i;
+                        }
+                    }
+                    None => {
+                        let mut h = TangentialHistory::default();
+                        if contact(sc, &mut h).is_some() {
+                            hist.push(FeatureHistory {
+                                feature: sc.feature,
+                                history: h,
+                            });
+                        }
+                    }
+                });
+                let all = if old_len == 64 {
+                    u64::MAX
+                } else {
+                    (1u64 << old_len) - 1
+                };
+                if seen != all {
+                    let mut i = 0usize;
+                    hist.retain(|_| {
+                        let keep = i >= old_len || seen & (1 << i) != 0;
+                        i += 1;
+                        keep
+                    });
+                }
+            } else {
+                // Many features of one wall at once (a finely faceted shape): rebuild the list.
+                let old = std::mem::take(hist);
+                shape.for_each_contact(x, r, &mut |sc: SurfaceContact| {
                     let mut h = old
                         .iter()
                         .find(|o| o.feature == sc.feature)
                         .map(|o| o.history)
                         .unwrap_or_default();
-                    let cf = contact_force(coef, &kin, &mut h, self.dt);
-                    hist.push(FeatureHistory {
-                        feature: sc.feature,
-                        history: h,
-                    });
-                    acc_f += cf.force_i;
-                    acc_t += cf.torque_i;
-                    any = true;
-                    stats.wall_contacts += 1;
-                    stats.max_overlap_ratio = stats.max_overlap_ratio.max(kin.overlap / r);
+                    if contact(sc, &mut h).is_some() {
+                        hist.push(FeatureHistory {
+                            feature: sc.feature,
+                            history: h,
+                        });
+                    }
                 });
+            }
             if any {
                 *f += acc_f;
                 *t += acc_t;
@@ -349,8 +443,14 @@ impl ContactModel {
             neighbor: NeighborList::new(skin),
             shear: Vec::new(),
             wall_hist: Vec::new(),
+            rows: Vec::new(),
+            row_mat: Vec::new(),
+            sum_f: Vec::new(),
+            sum_t: Vec::new(),
             reaction: Vec::new(),
+            reaction_on: Vec::new(),
             own: Vec::new(),
+            scratch: Vec::new(),
             built_ids: Vec::new(),
             pending: None,
         }
@@ -459,114 +559,172 @@ impl ContactModel {
             self.rebuild(spheres, None);
             rebuilt = true;
         }
+        let threads = rayon::current_num_threads();
+        let parallel = threads > 1 && n >= PARALLEL_MIN_SPHERES;
+        // Sphere data in slot (cell) order: local accesses in the pair pass.
+        let order = self.neighbor.order();
+        self.rows.resize(n, kernel::Row::default());
+        self.row_mat.resize(n, 0);
+        self.sum_f.resize(n, DVec3::ZERO);
+        self.sum_t.resize(n, DVec3::ZERO);
+        let pack = |s: usize, row: &mut kernel::Row, mat: &mut u32| {
+            let k = order[s] as usize;
+            *row = kernel::Row {
+                x: spheres.position[k],
+                v: spheres.velocity[k],
+                w: spheres.omega[k],
+                r: spheres.radius[k],
+                m: spheres.mass[k],
+            };
+            *mat = spheres.material[k];
+        };
+        if parallel {
+            self.rows
+                .par_iter_mut()
+                .zip(self.row_mat.par_iter_mut())
+                .enumerate()
+                .with_min_len(1024)
+                .for_each(|(s, (row, mat))| pack(s, row, mat));
+        } else {
+            for (s, (row, mat)) in self
+                .rows
+                .iter_mut()
+                .zip(self.row_mat.iter_mut())
+                .enumerate()
+            {
+                pack(s, row, mat);
+            }
+        }
         let ctx = Ctx {
-            x: &spheres.position,
-            r: &spheres.radius,
-            m: &spheres.mass,
-            v: &spheres.velocity,
-            w: &spheres.omega,
-            mat: &spheres.material,
+            rows: &self.rows,
+            mat: &self.row_mat,
             coef: &self.pair_coef,
             wall_coef: &self.wall_coef,
             n_mat: self.materials.len(),
             walls: &self.walls.walls,
             dt,
         };
-        let threads = rayon::current_num_threads();
-        let mut stats = if threads > 1 && n >= PARALLEL_MIN_SPHERES {
+        let mut stats = if parallel {
             Self::accumulate_parallel(
                 &ctx,
                 &self.neighbor,
                 &mut self.shear,
                 &mut self.wall_hist,
                 &mut self.reaction,
+                &mut self.reaction_on,
                 &mut self.own,
+                &mut self.scratch,
                 threads,
-                force,
-                torque,
+                &mut self.sum_f,
+                &mut self.sum_t,
             )
         } else {
+            self.scratch.resize_with(1, ActiveBuf::default);
             Self::accumulate_serial(
                 &ctx,
                 &self.neighbor,
                 &mut self.shear,
                 &mut self.wall_hist,
-                force,
-                torque,
+                &mut self.scratch[0],
+                &mut self.sum_f,
+                &mut self.sum_t,
             )
         };
+        // Add the per-sphere contact sums (formed from zero in slot order) to the caller's.
+        let slot_of = self.neighbor.slot_of();
+        let (sum_f, sum_t) = (&self.sum_f, &self.sum_t);
+        let add = |k: usize, f: &mut DVec3, t: &mut DVec3| {
+            let s = slot_of[k] as usize;
+            *f += sum_f[s];
+            *t += sum_t[s];
+        };
+        if parallel {
+            force
+                .par_iter_mut()
+                .zip(torque.par_iter_mut())
+                .enumerate()
+                .with_min_len(1024)
+                .for_each(|(k, (f, t))| add(k, f, t));
+        } else {
+            for (k, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
+                add(k, f, t);
+            }
+        }
         stats.rebuilt = rebuilt;
         stats
     }
 
-    /// Single-thread fused pass (see the module docs for the summation order).
+    /// Single-thread fused pass into the slot-ordered sums (see the module docs for the
+    /// summation order).
     fn accumulate_serial(
         ctx: &Ctx<'_>,
         nl: &NeighborList,
         shear: &mut [DVec3],
         wall_hist: &mut [Vec<FeatureHistory>],
-        force: &mut [DVec3],
-        torque: &mut [DVec3],
+        buf: &mut ActiveBuf,
+        sum_f: &mut [DVec3],
+        sum_t: &mut [DVec3],
     ) -> ContactStats {
         let mut stats = ContactStats::default();
-        let order = nl.order();
-        let ps = nl.pair_start();
-        let pj = nl.pair_second();
-        for (s, &a) in order.iter().enumerate() {
-            let (p0, p1) = (ps[s] as usize, ps[s + 1] as usize);
-            if p0 == p1 {
-                continue;
-            }
-            let a = a as usize;
-            let mut acc_f = DVec3::ZERO;
-            let mut acc_t = DVec3::ZERO;
-            let mut any = false;
-            for p in p0..p1 {
-                let b = pj[p] as usize;
-                if let Some((cf, ratio)) = ctx.pair(a, b, &mut shear[p]) {
-                    acc_f += cf.force_i;
-                    acc_t += cf.torque_i;
-                    any = true;
-                    force[b] -= cf.force_i;
-                    torque[b] += cf.torque_j;
-                    stats.pair_contacts += 1;
-                    stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
+        let n = sum_f.len();
+        sum_f.fill(DVec3::ZERO);
+        sum_t.fill(DVec3::ZERO);
+        let sd = ctx.sphere_data();
+        let mut s0 = 0;
+        while s0 < n {
+            let s1 = (s0 + CHUNK_SLOTS).min(n);
+            buf.collect(ctx.rows, nl, s0, s1, 0, shear);
+            let ratio = kernel::pair_batch(&sd, ctx.dt, &buf.act, shear, &mut buf.out);
+            stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
+            stats.pair_contacts += buf.act.len();
+            // Reactions at once; each first member's own sum after its group (all of its
+            // reactions came from earlier slots).
+            let len = buf.act.len();
+            let mut k = 0;
+            while k < len {
+                let s = buf.act[k].s as usize;
+                let mut acc_f = DVec3::ZERO;
+                let mut acc_t = DVec3::ZERO;
+                while k < len && buf.act[k].s as usize == s {
+                    let o = &buf.out[k];
+                    let t = buf.act[k].t as usize;
+                    acc_f += o.force;
+                    acc_t += o.torque_i;
+                    sum_f[t] -= o.force;
+                    sum_t[t] += o.torque_j;
+                    k += 1;
                 }
+                sum_f[s] += acc_f;
+                sum_t[s] += acc_t;
             }
-            if any {
-                force[a] += acc_f;
-                torque[a] += acc_t;
-            }
+            s0 = s1;
         }
         if !ctx.walls.is_empty() {
             let ws = nl.wall_start();
             let wc = nl.wall_candidates();
-            let mut old = Vec::new();
-            for k in 0..force.len() {
-                let (c0, c1) = (ws[k] as usize, ws[k + 1] as usize);
+            for s in 0..n {
+                let (c0, c1) = (ws[s] as usize, ws[s + 1] as usize);
                 if c0 == c1 {
                     continue;
                 }
-                let mut f = force[k];
-                let mut t = torque[k];
+                let (mut f, mut t) = (sum_f[s], sum_t[s]);
                 ctx.walls_of(
-                    k,
+                    s,
                     &wc[c0..c1],
                     &mut wall_hist[c0..c1],
-                    &mut old,
                     &mut f,
                     &mut t,
                     &mut stats,
                 );
-                force[k] = f;
-                torque[k] = t;
+                sum_f[s] = f;
+                sum_t[s] = t;
             }
         }
         stats
     }
 
     /// Multi-thread pass: pair forces into per-pair reactions and per-slot own sums, then a
-    /// per-sphere gather in the serial path's order (bitwise identical results).
+    /// per-slot gather in the serial path's order (bitwise identical results).
     #[allow(clippy::too_many_arguments)]
     fn accumulate_parallel(
         ctx: &Ctx<'_>,
@@ -574,21 +732,23 @@ impl ContactModel {
         shear: &mut [DVec3],
         wall_hist: &mut [Vec<FeatureHistory>],
         reaction: &mut Vec<Reaction>,
+        reaction_on: &mut Vec<bool>,
         own: &mut Vec<OwnSum>,
+        scratch: &mut Vec<ActiveBuf>,
         threads: usize,
-        force: &mut [DVec3],
-        torque: &mut [DVec3],
+        sum_f: &mut [DVec3],
+        sum_t: &mut [DVec3],
     ) -> ContactStats {
-        let n = force.len();
-        let order = nl.order();
+        let n = sum_f.len();
         let ps = nl.pair_start();
-        let pj = nl.pair_second();
-        let n_pairs = pj.len();
+        let n_pairs = nl.pair_count();
         reaction.resize(n_pairs, Reaction::default());
+        reaction_on.resize(n_pairs, false);
         own.resize(n, OwnSum::default());
 
         // Phase 1: slot blocks of about equal pair count.
         let n_blocks = (4 * threads).min(n.max(1));
+        scratch.resize_with(n_blocks, ActiveBuf::default);
         let mut slot_bounds = Vec::with_capacity(n_blocks + 1);
         slot_bounds.push(0usize);
         for b in 1..n_blocks {
@@ -601,58 +761,69 @@ impl ContactModel {
         let own_blocks = split_at_bounds(&mut own[..n], &slot_bounds);
         let shear_blocks = split_at_bounds(&mut shear[..n_pairs], &pair_bounds);
         let reaction_blocks = split_at_bounds(&mut reaction[..n_pairs], &pair_bounds);
+        let on_blocks = split_at_bounds(&mut reaction_on[..n_pairs], &pair_bounds);
+        let sd = ctx.sphere_data();
         let pair_stats = own_blocks
             .into_par_iter()
             .zip(shear_blocks)
             .zip(reaction_blocks)
+            .zip(on_blocks)
+            .zip(scratch[..n_blocks].par_iter_mut())
             .enumerate()
-            .map(|(blk, ((own_b, shear_b), react_b))| {
+            .map(|(blk, ((((own_b, shear_b), react_b), on_b), buf))| {
                 let mut stats = ContactStats::default();
-                let s0 = slot_bounds[blk];
+                let (bs0, bs1) = (slot_bounds[blk], slot_bounds[blk + 1]);
                 let p_base = pair_bounds[blk];
-                for (ds, o) in own_b.iter_mut().enumerate() {
-                    let s = s0 + ds;
-                    let a = order[s] as usize;
-                    let (p0, p1) = (ps[s] as usize, ps[s + 1] as usize);
-                    let mut acc = OwnSum::default();
-                    for p in p0..p1 {
-                        let b = pj[p] as usize;
-                        let lp = p - p_base;
-                        match ctx.pair(a, b, &mut shear_b[lp]) {
-                            Some((cf, ratio)) => {
-                                acc.force += cf.force_i;
-                                acc.torque += cf.torque_i;
-                                acc.active = true;
-                                react_b[lp] = Reaction {
-                                    force: cf.force_i,
-                                    torque: cf.torque_j,
-                                    active: true,
-                                };
-                                stats.pair_contacts += 1;
-                                stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
-                            }
-                            None => react_b[lp].active = false,
+                own_b.fill(OwnSum::default());
+                on_b.fill(false);
+                let mut s0 = bs0;
+                while s0 < bs1 {
+                    let s1 = (s0 + CHUNK_SLOTS).min(bs1);
+                    buf.collect(ctx.rows, nl, s0, s1, p_base, shear_b);
+                    let ratio = kernel::pair_batch(&sd, ctx.dt, &buf.act, shear_b, &mut buf.out);
+                    stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
+                    stats.pair_contacts += buf.act.len();
+                    let len = buf.act.len();
+                    let mut k = 0;
+                    while k < len {
+                        let s = buf.act[k].s as usize;
+                        let mut acc = OwnSum {
+                            active: true,
+                            ..OwnSum::default()
+                        };
+                        while k < len && buf.act[k].s as usize == s {
+                            let o = &buf.out[k];
+                            let lp = buf.act[k].h as usize;
+                            acc.force += o.force;
+                            acc.torque += o.torque_i;
+                            react_b[lp] = Reaction {
+                                force: o.force,
+                                torque: o.torque_j,
+                            };
+                            on_b[lp] = true;
+                            k += 1;
                         }
+                        own_b[s - bs0] = acc;
                     }
-                    *o = acc;
+                    s0 = s1;
                 }
                 stats
             })
             .reduce(ContactStats::default, ContactStats::merge);
 
-        // Phase 2: per-sphere gather in storage-index blocks (+ walls).
+        // Phase 2: per-slot gather (+ walls) in slot blocks.
         let n_blocks = (4 * threads).min(n.max(1));
-        let k_bounds: Vec<usize> = (0..=n_blocks).map(|b| n * b / n_blocks).collect();
+        let t_bounds: Vec<usize> = (0..=n_blocks).map(|b| n * b / n_blocks).collect();
         let ws = nl.wall_start();
         let wc = nl.wall_candidates();
-        let c_bounds: Vec<usize> = k_bounds.iter().map(|&k| ws[k] as usize).collect();
+        let c_bounds: Vec<usize> = t_bounds.iter().map(|&t| ws[t] as usize).collect();
         let is = nl.incoming_start();
         let ip = nl.incoming_pairs();
-        let slot_of = nl.slot_of();
         let reaction: &[Reaction] = reaction;
+        let reaction_on: &[bool] = reaction_on;
         let own: &[OwnSum] = own;
-        let f_blocks = split_at_bounds(force, &k_bounds);
-        let t_blocks = split_at_bounds(torque, &k_bounds);
+        let f_blocks = split_at_bounds(sum_f, &t_bounds);
+        let t_blocks = split_at_bounds(sum_t, &t_bounds);
         let h_blocks = split_at_bounds(&mut wall_hist[..wc.len()], &c_bounds);
         let gather_stats = f_blocks
             .into_par_iter()
@@ -661,39 +832,37 @@ impl ContactModel {
             .enumerate()
             .map(|(blk, ((f_b, t_b), h_b))| {
                 let mut stats = ContactStats::default();
-                let mut old = Vec::new();
-                let k0 = k_bounds[blk];
+                let t0 = t_bounds[blk];
                 let c_base = c_bounds[blk];
-                for (dk, (fk, tk)) in f_b.iter_mut().zip(t_b.iter_mut()).enumerate() {
-                    let k = k0 + dk;
-                    let mut f = *fk;
-                    let mut t = *tk;
-                    for &q in &ip[is[k] as usize..is[k + 1] as usize] {
-                        let r = &reaction[q as usize];
-                        if r.active {
+                for (dt_, (fk, tk)) in f_b.iter_mut().zip(t_b.iter_mut()).enumerate() {
+                    let t = t0 + dt_;
+                    let mut f = DVec3::ZERO;
+                    let mut tq = DVec3::ZERO;
+                    for &q in &ip[is[t] as usize..is[t + 1] as usize] {
+                        if reaction_on[q as usize] {
+                            let r = &reaction[q as usize];
                             f -= r.force;
-                            t += r.torque;
+                            tq += r.torque;
                         }
                     }
-                    let o = &own[slot_of[k] as usize];
+                    let o = &own[t];
                     if o.active {
                         f += o.force;
-                        t += o.torque;
+                        tq += o.torque;
                     }
-                    let (c0, c1) = (ws[k] as usize, ws[k + 1] as usize);
+                    let (c0, c1) = (ws[t] as usize, ws[t + 1] as usize);
                     if c0 != c1 {
                         ctx.walls_of(
-                            k,
+                            t,
                             &wc[c0..c1],
                             &mut h_b[c0 - c_base..c1 - c_base],
-                            &mut old,
                             &mut f,
-                            &mut t,
+                            &mut tq,
                             &mut stats,
                         );
                     }
                     *fk = f;
-                    *tk = t;
+                    *tk = tq;
                 }
                 stats
             })
@@ -736,7 +905,7 @@ impl ContactModel {
             };
             for (p, &(a, b)) in old_pairs.iter().enumerate() {
                 let s = self.shear[p];
-                if s == DVec3::ZERO && !s.to_array().iter().any(|c| c.to_bits() != 0) {
+                if !s.to_array().iter().any(|c| c.to_bits() != 0) {
                     continue;
                 }
                 if let (Some(a), Some(b)) = (map_old(a), map_old(b)) {
@@ -749,13 +918,14 @@ impl ContactModel {
             }
             let ws = self.neighbor.wall_start();
             let wc = self.neighbor.wall_candidates();
-            for k in 0..ws.len().saturating_sub(1) {
-                for c in ws[k] as usize..ws[k + 1] as usize {
+            let old_order = self.neighbor.order();
+            for s in 0..ws.len().saturating_sub(1) {
+                for c in ws[s] as usize..ws[s + 1] as usize {
                     let h = std::mem::take(&mut self.wall_hist[c]);
                     if h.is_empty() {
                         continue;
                     }
-                    if let Some(nk) = map_old(k as u32) {
+                    if let Some(nk) = map_old(old_order[s]) {
                         wall_carry.push((nk, wc[c], h));
                     }
                 }
@@ -820,10 +990,10 @@ impl ContactModel {
             }
             let order = self.neighbor.order();
             let ps = self.neighbor.pair_start();
-            let pj = self.neighbor.pair_second();
+            let pj = self.neighbor.pair_second_slot();
             for (slot, &a) in order.iter().enumerate() {
                 for p in ps[slot] as usize..ps[slot + 1] as usize {
-                    let b = pj[p];
+                    let b = order[pj[p] as usize];
                     let (lo, hi, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
                     let list =
                         &entries[start[lo as usize] as usize..start[lo as usize + 1] as usize];
@@ -833,7 +1003,7 @@ impl ContactModel {
                 }
             }
         }
-        // Walls: sorted merge of carried (sphere, wall) histories with the new candidates.
+        // Walls: carried (sphere, wall) histories onto the new candidates (binary search).
         let ws = self.neighbor.wall_start();
         let wc = self.neighbor.wall_candidates();
         self.wall_hist.clear();
@@ -842,25 +1012,12 @@ impl ContactModel {
             if !wall_carry.is_sorted_by_key(|e| (e.0, e.1)) {
                 wall_carry.sort_by_key(|e| (e.0, e.1));
             }
-            let mut it = wall_carry.into_iter().peekable();
-            'spheres: for k in 0..n {
-                for c in ws[k] as usize..ws[k + 1] as usize {
-                    let key = (k as u32, wc[c]);
-                    while let Some(e) = it.peek() {
-                        if (e.0, e.1) < key {
-                            it.next();
-                        } else {
-                            break;
-                        }
-                    }
-                    match it.peek() {
-                        None => break 'spheres,
-                        Some(e) if (e.0, e.1) == key => {
-                            if let Some(e) = it.next() {
-                                self.wall_hist[c] = e.2;
-                            }
-                        }
-                        Some(_) => {}
+            let order = self.neighbor.order();
+            for s in 0..n {
+                for c in ws[s] as usize..ws[s + 1] as usize {
+                    let key = (order[s], wc[c]);
+                    if let Ok(i) = wall_carry.binary_search_by_key(&key, |e| (e.0, e.1)) {
+                        self.wall_hist[c] = std::mem::take(&mut wall_carry[i].2);
                     }
                 }
             }
@@ -895,11 +1052,12 @@ impl ContactModel {
         let mut walls: Vec<WallHistoryRecord> = Vec::new();
         let ws = self.neighbor.wall_start();
         let wc = self.neighbor.wall_candidates();
-        for k in 0..ws.len().saturating_sub(1) {
-            for c in ws[k] as usize..ws[k + 1] as usize {
+        let order = self.neighbor.order();
+        for s in 0..ws.len().saturating_sub(1) {
+            for c in ws[s] as usize..ws[s + 1] as usize {
                 for h in &self.wall_hist[c] {
                     walls.push(WallHistoryRecord {
-                        sphere: ids[k],
+                        sphere: ids[order[s] as usize],
                         wall: wc[c],
                         feature: h.feature,
                         history: h.history,

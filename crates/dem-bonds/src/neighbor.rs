@@ -238,7 +238,7 @@ impl NeighborList {
         self.build_grid(position, radius, id);
         self.build_pairs();
         self.build_incoming(n);
-        self.build_walls(position, radius, walls);
+        self.build_walls(walls);
         self.ref_position.clear();
         self.ref_position.extend_from_slice(position);
         self.ref_radius.clear();
@@ -280,8 +280,8 @@ impl NeighborList {
         &self.pair_start
     }
 
-    /// Second member (storage index) of each pair.
-    pub fn pair_second(&self) -> &[u32] {
+    /// Slot of the second member of each pair (always greater than the first member's slot).
+    pub fn pair_second_slot(&self) -> &[u32] {
         &self.pair_j
     }
 
@@ -296,15 +296,15 @@ impl NeighborList {
         let mut out = Vec::with_capacity(self.pair_j.len());
         for (s, w) in self.pair_start.windows(2).enumerate() {
             let a = self.order[s];
-            for &b in &self.pair_j[w[0] as usize..w[1] as usize] {
-                out.push((a, b));
+            for &t in &self.pair_j[w[0] as usize..w[1] as usize] {
+                out.push((a, self.order[t as usize]));
             }
         }
         out
     }
 
-    /// CSR over storage indices: the pairs in which sphere `k` is the second member are
-    /// `incoming_pairs()[incoming_start()[k] .. incoming_start()[k + 1]]`, ascending.
+    /// CSR over slots: the pairs in which the sphere at slot `t` is the second member are
+    /// `incoming_pairs()[incoming_start()[t] .. incoming_start()[t + 1]]`, ascending.
     pub fn incoming_start(&self) -> &[u32] {
         &self.in_start
     }
@@ -314,8 +314,8 @@ impl NeighborList {
         &self.in_pair
     }
 
-    /// CSR over storage indices: the candidate walls of sphere `k` are
-    /// `wall_candidates()[wall_start()[k] .. wall_start()[k + 1]]` (ascending wall index).
+    /// CSR over slots: the candidate walls of the sphere at slot `s` are
+    /// `wall_candidates()[wall_start()[s] .. wall_start()[s + 1]]` (ascending wall index).
     pub fn wall_start(&self) -> &[u32] {
         &self.wall_start
     }
@@ -497,7 +497,7 @@ impl NeighborList {
         }
     }
 
-    /// Builds the incoming CSR (pairs per second member, ascending pair index).
+    /// Builds the incoming CSR (pairs per second member's slot, ascending pair index).
     fn build_incoming(&mut self, n: usize) {
         self.in_start.clear();
         self.in_start.resize(n + 1, 0);
@@ -517,9 +517,11 @@ impl NeighborList {
         }
     }
 
-    /// Finds the candidate walls of every sphere (parallel over storage-index blocks).
-    fn build_walls(&mut self, position: &[DVec3], radius: &[f64], walls: &Geometry) {
-        let n = position.len();
+    /// Finds the candidate walls of every sphere (parallel over slot blocks).
+    fn build_walls(&mut self, walls: &Geometry) {
+        let n = self.order.len();
+        let position = &self.sorted_position;
+        let radius = &self.sorted_radius;
         self.wall_start.clear();
         self.wall_start.push(0);
         self.wall_index.clear();
@@ -624,9 +626,9 @@ impl PairContext<'_> {
                 if !excl.is_empty() {
                     let mut w = before;
                     for r in before..js.len() {
-                        let b = js[r];
-                        js[w] = b;
-                        w += usize::from(!excl.contains(&b));
+                        let t = js[r];
+                        js[w] = t;
+                        w += usize::from(!excl.contains(&self.order[t as usize]));
                     }
                     js.truncate(w);
                 }
@@ -635,7 +637,7 @@ impl PairContext<'_> {
         }
     }
 
-    /// Appends the storage index of every slot `t ∈ t0..t1` within the pair cut-off
+    /// Appends every slot `t ∈ t0..t1` within the pair cut-off
     /// `(r_a + skin) + r_t` of the sphere at `xa` (branch-free append).
     #[inline(always)]
     fn scan(&self, xa: DVec3, ra: f64, t0: usize, t1: usize, js: &mut Vec<u32>) {
@@ -645,14 +647,10 @@ impl PairContext<'_> {
         let base = js.len();
         js.resize(base + (t1 - t0), 0);
         let mut w = base;
-        for ((p, &r), &b) in self.pos[t0..t1]
-            .iter()
-            .zip(&self.rad[t0..t1])
-            .zip(&self.order[t0..t1])
-        {
+        for (t, (p, &r)) in (t0..t1).zip(self.pos[t0..t1].iter().zip(&self.rad[t0..t1])) {
             let cut = ra + r;
             let hit = (*p - xa).length_squared() < cut * cut;
-            js[w] = b;
+            js[w] = t as u32;
             w += usize::from(hit);
         }
         js.truncate(w);

@@ -126,9 +126,9 @@ pub fn step(model: &mut ContactModel, s: &mut Spheres, dt: f64, g: DVec3) -> Con
         s.velocity[k] += f[k] / s.mass[k] * dt;
         s.omega[k] += t[k] / s.inertia[k] * dt;
         s.position[k] += s.velocity[k] * dt;
-        s.force[k] = f[k];
-        s.torque[k] = t[k];
     }
+    s.force = f;
+    s.torque = t;
     stats
 }
 

@@ -1,0 +1,74 @@
+//! Contact evaluation alone on the LIGGGHTS anchor deck, settled and stepped by the contact-only
+//! driver (`bench_cases::contact_only_step`: serial velocity Verlet without orientation, plus
+//! `ContactModel::accumulate` with its neighbour rebuilds): sphere-steps per second, 1 and 2
+//! threads.
+
+use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+#[allow(unused_imports)]
+use dem_bonds::{contacts, error, material, neighbor, rod, spheres, system};
+use glam::DVec3;
+
+#[allow(dead_code)]
+#[path = "../src/bench_cases.rs"]
+mod bench_cases;
+
+const STEPS: u64 = 50;
+
+fn contacts(c: &mut Criterion) {
+    let g = DVec3::new(0.0, 0.0, -9.81);
+    let settle_steps: u64 = std::env::var("RODFLOW_SETTLE_STEPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(bench_cases::DECK_SETTLE_STEPS);
+    let t0 = std::time::Instant::now();
+    let (mut s, mut model) =
+        bench_cases::settled_deck_contacts(bench_cases::DECK_SPHERES, settle_steps);
+    let builds0 = model.neighbor().builds();
+    let mut rebuilds = 0;
+    for _ in 0..1000 {
+        rebuilds += bench_cases::contact_only_step(&mut model, &mut s, bench_cases::DECK_DT, g)
+            .rebuilt as u64;
+    }
+    let _ = builds0;
+    let st = bench_cases::contact_only_step(&mut model, &mut s, bench_cases::DECK_DT, g);
+    let ke: f64 = (0..s.len())
+        .map(|k| 0.5 * s.mass[k] * s.velocity[k].length_squared())
+        .sum();
+    eprintln!(
+        "settled {} spheres ({settle_steps} steps, loaded/settled in {:.1} s; {rebuilds} rebuilds in the next 1000 steps): {} pair + {} wall contacts, {} candidate pairs, KE {:.3e} J, max overlap/r {:.3e}",
+        s.len(),
+        t0.elapsed().as_secs_f64(),
+        st.pair_contacts,
+        st.wall_contacts,
+        model.neighbor().pair_count(),
+        ke,
+        st.max_overlap_ratio
+    );
+    let n = s.len() as u64;
+    let mut grp = c.benchmark_group("contacts_settled_deck");
+    grp.sample_size(20);
+    grp.throughput(Throughput::Elements(n * STEPS));
+    for threads in [1usize, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        grp.bench_function(BenchmarkId::new("threads", threads), |b| {
+            b.iter_batched_ref(
+                || (model.clone(), s.clone()),
+                |(m, sp)| {
+                    pool.install(|| {
+                        for _ in 0..STEPS {
+                            bench_cases::contact_only_step(m, sp, bench_cases::DECK_DT, g);
+                        }
+                    })
+                },
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    grp.finish();
+}
+
+criterion_group!(benches, contacts);
+criterion_main!(benches);

@@ -1,0 +1,92 @@
+//! Profiling driver (not a criterion bench): runs the settled deck with the contact-only driver
+//! for `RODFLOW_STEPS` steps (default 2000) on `RODFLOW_THREADS` threads (default 1) and prints
+//! sphere-steps per second (wall and CPU time), for `perf record` / `valgrind --tool=callgrind`.
+
+#[allow(unused_imports)]
+use dem_bonds::{contacts, error, material, neighbor, rod, spheres, system};
+use glam::DVec3;
+
+#[allow(dead_code)]
+#[path = "../src/bench_cases.rs"]
+mod bench_cases;
+
+fn env(name: &str, default: u64) -> u64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+fn cpu_seconds() -> f64 {
+    // utime + stime of this process from /proc (Linux), in clock ticks of 100 Hz.
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            let rest = s.rsplit(')').next()?.to_string();
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+        })
+        .unwrap_or(f64::NAN)
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--list" || a == "--test") {
+        return;
+    }
+    let steps = env("RODFLOW_STEPS", 2000);
+    let threads = env("RODFLOW_THREADS", 1) as usize;
+    let (mut s, mut model) = bench_cases::settled_deck_contacts(
+        bench_cases::DECK_SPHERES,
+        bench_cases::DECK_SETTLE_STEPS,
+    );
+    let g = DVec3::new(0.0, 0.0, -9.81);
+    if env("RODFLOW_SORT", 0) == 1 {
+        // Storage in the neighbour list's cell order (what a periodic spatial sort gives).
+        let order: Vec<usize> = model
+            .neighbor()
+            .order()
+            .iter()
+            .map(|&k| k as usize)
+            .collect();
+        let p = |v: &Vec<DVec3>| order.iter().map(|&k| v[k]).collect::<Vec<_>>();
+        let sorted = spheres::Spheres {
+            id: order.iter().map(|&k| s.id[k]).collect(),
+            rod: order.iter().map(|&k| s.rod[k]).collect(),
+            material: order.iter().map(|&k| s.material[k]).collect(),
+            radius: order.iter().map(|&k| s.radius[k]).collect(),
+            mass: order.iter().map(|&k| s.mass[k]).collect(),
+            inertia: order.iter().map(|&k| s.inertia[k]).collect(),
+            position: p(&s.position),
+            velocity: p(&s.velocity),
+            omega: p(&s.omega),
+            orientation: order.iter().map(|&k| s.orientation[k]).collect(),
+            force: p(&s.force),
+            torque: p(&s.torque),
+            external_force: p(&s.external_force),
+            external_torque: p(&s.external_torque),
+            fixity: order.iter().map(|&k| s.fixity[k]).collect(),
+        };
+        s = sorted;
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("pool");
+    let (c0, t0) = (cpu_seconds(), std::time::Instant::now());
+    let rebuilds: u64 = pool.install(|| {
+        (0..steps)
+            .map(|_| {
+                bench_cases::contact_only_step(&mut model, &mut s, bench_cases::DECK_DT, g).rebuilt
+                    as u64
+            })
+            .sum()
+    });
+    let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
+    let ss = s.len() as f64 * steps as f64;
+    println!(
+        "{threads} thread(s), {steps} steps, {rebuilds} rebuilds: {:.3e} sphere-steps/s wall ({:.1} ns/sphere-step), CPU {:.1} ns/sphere-step",
+        ss / wall,
+        wall / ss * 1e9,
+        cpu / ss * 1e9
+    );
+}

@@ -1,0 +1,344 @@
+//! Batched sphere–sphere contact kernel: [`contact_hertz::ContactKinematics::sphere_sphere`]
+//! followed by [`contact_hertz::contact_force`], evaluated for [`LANES`] contacts at a time in
+//! lane arrays that the compiler maps onto SIMD registers.
+//!
+//! Every lane performs **the same IEEE operations in the same order** as the scalar reference
+//! (branches become per-lane selects of values computed by the same expressions), so each
+//! contact's force, torques and history are **bitwise identical** to
+//! `contact_force(&coef, &ContactKinematics::sphere_sphere(..).unwrap(), &mut h, dt)`; the
+//! property test `kernel_matches_contact_force_bitwise` (tests/contacts_kernel.rs) pins this,
+//! so a change of the contact law in contact-hertz cannot silently diverge from this copy.
+//! Only the instruction count differs (no per-contact struct marshalling, SIMD lanes).
+
+use contact_hertz::PairCoefficients;
+use glam::DVec3;
+use std::array::from_fn;
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// Contacts evaluated together.
+pub(crate) const LANES: usize = 2;
+
+/// `√(5/6)` exactly as contact-hertz's damping prefactor.
+const SQRT_FIVE_SIXTHS: f64 = 0.912_870_929_175_276_9;
+
+/// One f64 per lane.
+#[derive(Clone, Copy, Debug)]
+struct F([f64; LANES]);
+
+/// One bool per lane.
+#[derive(Clone, Copy, Debug)]
+struct M([bool; LANES]);
+
+impl F {
+    #[inline(always)]
+    fn splat(v: f64) -> F {
+        F([v; LANES])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> F {
+        F(self.0.map(f64::sqrt))
+    }
+    #[inline(always)]
+    fn abs(self) -> F {
+        F(self.0.map(f64::abs))
+    }
+    #[inline(always)]
+    fn min(self, o: F) -> F {
+        F(from_fn(|l| self.0[l].min(o.0[l])))
+    }
+    #[inline(always)]
+    fn gt(self, o: F) -> M {
+        M(from_fn(|l| self.0[l] > o.0[l]))
+    }
+    #[inline(always)]
+    fn ne(self, o: F) -> M {
+        M(from_fn(|l| self.0[l] != o.0[l]))
+    }
+    #[inline(always)]
+    fn select(m: M, a: F, b: F) -> F {
+        F(from_fn(|l| if m.0[l] { a.0[l] } else { b.0[l] }))
+    }
+}
+
+impl M {
+    #[inline(always)]
+    fn and(self, o: M) -> M {
+        M(from_fn(|l| self.0[l] && o.0[l]))
+    }
+}
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl $tr for F {
+            type Output = F;
+            #[inline(always)]
+            fn $f(self, o: F) -> F {
+                F(from_fn(|l| self.0[l] $op o.0[l]))
+            }
+        }
+    };
+}
+lane_op!(Add, add, +);
+lane_op!(Sub, sub, -);
+lane_op!(Mul, mul, *);
+lane_op!(Div, div, /);
+
+impl Neg for F {
+    type Output = F;
+    #[inline(always)]
+    fn neg(self) -> F {
+        F(self.0.map(|v| -v))
+    }
+}
+
+/// A vector per lane, with glam's operation order (`dot = (x x') + (y y') + (z z')`, glam's
+/// `cross`).
+#[derive(Clone, Copy, Debug)]
+struct V {
+    x: F,
+    y: F,
+    z: F,
+}
+
+impl V {
+    #[inline(always)]
+    fn from_vecs(v: &[DVec3; LANES]) -> V {
+        V {
+            x: F(from_fn(|l| v[l].x)),
+            y: F(from_fn(|l| v[l].y)),
+            z: F(from_fn(|l| v[l].z)),
+        }
+    }
+    #[inline(always)]
+    fn lane(&self, l: usize) -> DVec3 {
+        DVec3::new(self.x.0[l], self.y.0[l], self.z.0[l])
+    }
+    #[inline(always)]
+    fn add(self, o: V) -> V {
+        V {
+            x: self.x + o.x,
+            y: self.y + o.y,
+            z: self.z + o.z,
+        }
+    }
+    #[inline(always)]
+    fn sub(self, o: V) -> V {
+        V {
+            x: self.x - o.x,
+            y: self.y - o.y,
+            z: self.z - o.z,
+        }
+    }
+    #[inline(always)]
+    fn scale(self, s: F) -> V {
+        V {
+            x: self.x * s,
+            y: self.y * s,
+            z: self.z * s,
+        }
+    }
+    #[inline(always)]
+    fn div(self, s: F) -> V {
+        V {
+            x: self.x / s,
+            y: self.y / s,
+            z: self.z / s,
+        }
+    }
+    #[inline(always)]
+    fn dot(self, o: V) -> F {
+        (self.x * o.x) + (self.y * o.y) + (self.z * o.z)
+    }
+    #[inline(always)]
+    fn cross(self, o: V) -> V {
+        V {
+            x: self.y * o.z - o.y * self.z,
+            y: self.z * o.x - o.z * self.x,
+            z: self.x * o.y - o.x * self.y,
+        }
+    }
+    #[inline(always)]
+    fn select(m: M, a: V, b: V) -> V {
+        V {
+            x: F::select(m, a.x, b.x),
+            y: F::select(m, a.y, b.y),
+            z: F::select(m, a.z, b.z),
+        }
+    }
+    #[inline(always)]
+    fn zero() -> V {
+        V {
+            x: F::splat(0.0),
+            y: F::splat(0.0),
+            z: F::splat(0.0),
+        }
+    }
+}
+
+/// Per-sphere inputs of a contact, packed (one bounds check and a few cache lines per sphere).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Row {
+    /// Centre.
+    pub x: DVec3,
+    /// Velocity.
+    pub v: DVec3,
+    /// Angular velocity.
+    pub w: DVec3,
+    /// Radius.
+    pub r: f64,
+    /// Mass.
+    pub m: f64,
+}
+
+/// Per-sphere inputs of the kernel, indexed by slot.
+pub(crate) struct SphereData<'a> {
+    /// Packed kinematics.
+    pub rows: &'a [Row],
+    /// Material indices.
+    pub mat: &'a [u32],
+    /// Pair coefficients, `coef[mat_a * n_mat + mat_b]`.
+    pub coef: &'a [PairCoefficients],
+    /// Number of materials.
+    pub n_mat: usize,
+}
+
+/// One touching pair: first and second slot, and the index of its history.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(crate) struct Active {
+    /// Slot of the first member.
+    pub s: u32,
+    /// Slot of the second member.
+    pub t: u32,
+    /// Index of the pair's tangential history.
+    pub h: u32,
+}
+
+/// Outputs of one evaluated contact (as [`contact_hertz::ContactForce`]'s fields).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct PairOut {
+    /// Force on the first sphere.
+    pub force: DVec3,
+    /// Torque on the first sphere.
+    pub torque_i: DVec3,
+    /// Torque on the second sphere.
+    pub torque_j: DVec3,
+}
+
+/// Evaluates the contacts `act[k]` (first, second slot; the caller has checked
+/// `0 < |x_s − x_t|² < (r_s + r_t)²`, sphere_sphere's condition) with tangential histories
+/// `shear[act[k].h]` (updated), writing `out[k]`. Returns the largest `overlap / min(r_s, r_t)`.
+pub(crate) fn pair_batch(
+    s: &SphereData<'_>,
+    dt: f64,
+    act: &[Active],
+    shear: &mut [DVec3],
+    out: &mut [PairOut],
+) -> f64 {
+    let count = act.len();
+    debug_assert!(out.len() >= count);
+    let mut max_ratio = F::splat(0.0);
+    let mut k0 = 0;
+    while k0 < count {
+        // Lanes past the end repeat the last contact; their results are discarded.
+        let idx: [usize; LANES] = from_fn(|l| (k0 + l).min(count - 1));
+        let e: [Active; LANES] = idx.map(|k| act[k]);
+        let ia: [usize; LANES] = e.map(|e| e.s as usize);
+        let ib: [usize; LANES] = e.map(|e| e.t as usize);
+        let hk: [usize; LANES] = e.map(|e| e.h as usize);
+        let coefs: [&PairCoefficients; LANES] =
+            from_fn(|l| &s.coef[s.mat[ia[l]] as usize * s.n_mat + s.mat[ib[l]] as usize]);
+        let cf = |f: fn(&PairCoefficients) -> f64| F(from_fn(|l| f(coefs[l])));
+        let (e_star, g_star, beta) = (cf(|c| c.e_star), cf(|c| c.g_star), cf(|c| c.beta));
+        let (friction, rolling) = (cf(|c| c.friction), cf(|c| c.rolling_friction));
+        let ri: [&Row; LANES] = ia.map(|k| &s.rows[k]);
+        let rj: [&Row; LANES] = ib.map(|k| &s.rows[k]);
+        let r_i = F(ri.map(|q| q.r));
+        let r_j = F(rj.map(|q| q.r));
+        let m_i = F(ri.map(|q| q.m));
+        let m_j = F(rj.map(|q| q.m));
+        let x_i = V::from_vecs(&ri.map(|q| q.x));
+        let x_j = V::from_vecs(&rj.map(|q| q.x));
+        let v_i = V::from_vecs(&ri.map(|q| q.v));
+        let v_j = V::from_vecs(&rj.map(|q| q.v));
+        let w_i = V::from_vecs(&ri.map(|q| q.w));
+        let w_j = V::from_vecs(&rj.map(|q| q.w));
+        let hist = V::from_vecs(&hk.map(|k| shear[k]));
+
+        // ContactKinematics::sphere_sphere.
+        let d = x_i.sub(x_j);
+        let rsum = r_i + r_j;
+        let dist2 = d.dot(d);
+        let dist = dist2.sqrt();
+        let overlap = rsum - dist;
+        let n = d.div(dist);
+        let r_eff = r_i * r_j / rsum;
+        let m_eff = m_i * m_j / (m_i + m_j);
+        let v_rel = v_i.sub(v_j);
+        let half = F::splat(0.5);
+        let lever_i = r_i - half * overlap;
+        let lever_j = r_j - half * overlap;
+
+        // contact_force.
+        let zero = F::splat(0.0);
+        let valid = overlap.gt(zero); // false for δ ≤ 0 and NaN
+        let delta = overlap;
+        let sqrtval = (r_eff * delta).sqrt();
+        let sn = F::splat(2.0) * e_star * sqrtval;
+        let st = F::splat(8.0) * g_star * sqrtval;
+        let kn = F::splat(2.0 / 3.0) * sn;
+        let kt = st;
+        let c = F::splat(-2.0 * SQRT_FIVE_SIXTHS) * beta;
+        let damped = beta.ne(zero);
+        let gamman = F::select(damped, c * (sn * m_eff).sqrt(), zero);
+        let gammat = F::select(damped, c * (st * m_eff).sqrt(), zero);
+        let vn = v_rel.dot(n);
+        let fn_elastic = kn * delta;
+        let fn_total = fn_elastic - gamman * vn;
+        let vt = v_rel.sub(n.scale(vn));
+        let vtr = vt.sub(w_i.scale(lever_i).add(w_j.scale(lever_j)).cross(n));
+        let mut sh = hist.add(vtr.scale(F::splat(dt)));
+        sh = sh.sub(n.scale(sh.dot(n)));
+        let ft0 = sh.scale(-kt);
+        let ft_friction = friction * fn_total.abs();
+        let shr2 = sh.dot(sh);
+        let sliding = (kt * kt * shr2).gt(ft_friction * ft_friction);
+        let nonzero = shr2.ne(zero);
+        let ratio = ft_friction / (kt * shr2.sqrt());
+        let rescale = sliding.and(nonzero);
+        let ft_damped = ft0.sub(vtr.scale(gammat));
+        let ft_slide = V::select(nonzero, ft0.scale(ratio), V::zero());
+        let ft = V::select(sliding, ft_slide, ft_damped);
+        let sh = V::select(rescale, sh.scale(ratio), sh);
+        let tor = n.cross(ft);
+        let torque_i = tor.scale(-lever_i);
+        let torque_j = tor.scale(-lever_j);
+        let wr = w_i.sub(w_j);
+        let wr2 = wr.dot(wr);
+        let rolls = rolling.gt(zero).and(wr2.gt(zero));
+        let mut mr = wr.scale(rolling * fn_elastic * r_eff / wr2.sqrt());
+        mr = mr.sub(n.scale(mr.dot(n)));
+        let torque_i = V::select(rolls, torque_i.sub(mr), torque_i);
+        let torque_j = V::select(rolls, torque_j.add(mr), torque_j);
+        let force = n.scale(fn_total).add(ft);
+
+        // δ ≤ 0 (possible only through rounding): contact_force's zero force, cleared history.
+        let force = V::select(valid, force, V::zero());
+        let torque_i = V::select(valid, torque_i, V::zero());
+        let torque_j = V::select(valid, torque_j, V::zero());
+        let sh = V::select(valid, sh, V::zero());
+        let ratio = F::select(valid, delta / r_i.min(r_j), zero);
+
+        let lanes = (count - k0).min(LANES);
+        for l in 0..lanes {
+            shear[hk[l]] = sh.lane(l);
+            out[k0 + l] = PairOut {
+                force: force.lane(l),
+                torque_i: torque_i.lane(l),
+                torque_j: torque_j.lane(l),
+            };
+            max_ratio.0[l] = max_ratio.0[l].max(ratio.0[l]);
+        }
+        k0 += LANES;
+    }
+    max_ratio.0.iter().copied().fold(0.0, f64::max)
+}

@@ -1,0 +1,177 @@
+//! The contact model's batched pair kernel equals contact-hertz's scalar law
+//! (`ContactKinematics::sphere_sphere` + `contact_force`) for every contact, up to the sign of
+//! zero, across lanes of mixed materials, sliding and sticking contacts, CDT on/off and β = 0.
+
+mod contacts_common;
+
+use contact_hertz::{
+    ContactKinematics, Material, PairCoefficients, TangentialHistory, contact_force,
+};
+use contacts_common::*;
+use dem_bonds::contacts::{ContactModel, ContactState, PairHistoryRecord};
+use dem_bonds::spheres::Spheres;
+use geometry::Geometry;
+use glam::DVec3;
+use proptest::prelude::*;
+
+/// A third material: perfectly elastic (β = 0) and without rolling friction.
+fn elastic_material() -> Material {
+    Material {
+        youngs_modulus: 1e7,
+        poisson_ratio: 0.25,
+        restitution: 1.0,
+        friction: 0.8,
+        rolling_friction: 0.0,
+    }
+}
+
+#[derive(Debug, Clone)]
+struct PairCase {
+    mats: (u32, u32),
+    radii: (f64, f64),
+    overlap_frac: f64,
+    dir: DVec3,
+    v: (DVec3, DVec3),
+    w: (DVec3, DVec3),
+    same_spin: bool,
+    shear: DVec3,
+}
+
+fn vec3(scale: f64) -> impl Strategy<Value = DVec3> {
+    (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0)
+        .prop_map(move |(x, y, z)| DVec3::new(x, y, z) * scale)
+}
+
+fn pair_case() -> impl Strategy<Value = PairCase> {
+    (
+        (0u32..3, 0u32..3),
+        (5e-4f64..2e-3, 5e-4f64..2e-3),
+        1e-4f64..0.05,
+        vec3(1.0).prop_filter("direction", |d| d.length() > 0.1),
+        (vec3(0.5), vec3(0.5)),
+        (vec3(300.0), vec3(300.0)),
+        any::<bool>(),
+        prop_oneof![Just(DVec3::ZERO), vec3(1e-7), vec3(1e-4)],
+    )
+        .prop_map(
+            |(mats, radii, overlap_frac, dir, v, w, same_spin, shear)| PairCase {
+                mats,
+                radii,
+                overlap_frac,
+                dir: dir.normalize(),
+                v,
+                w,
+                same_spin,
+                shear,
+            },
+        )
+}
+
+fn same(a: DVec3, b: DVec3) -> bool {
+    a.x == b.x && a.y == b.y && a.z == b.z
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn kernel_matches_contact_force_bitwise(
+        cases in prop::collection::vec(pair_case(), 1..40),
+        dt in 1e-7f64..1e-4,
+    ) {
+        let mats = vec![deck_material(), second_material(), elastic_material()];
+        let mut s = Spheres::default();
+        let mut records = Vec::new();
+        for (k, c) in cases.iter().enumerate() {
+            let xa = DVec3::new(0.05 * k as f64, 0.0, 0.0);
+            let (ra, rb) = c.radii;
+            let xb = xa + c.dir * ((ra + rb) * (1.0 - c.overlap_frac));
+            let (ida, idb) = (2 * k as u64 + 10, 2 * k as u64 + 11);
+            let wb = if c.same_spin { c.w.0 } else { c.w.1 };
+            push(&mut s, ida, c.mats.0, ra, 2500.0, xa, c.v.0, c.w.0);
+            push(&mut s, idb, c.mats.1, rb, 1800.0, xb, c.v.1, wb);
+            records.push(PairHistoryRecord { i: ida, j: idb, history: TangentialHistory { shear: c.shear } });
+        }
+        let mut model = ContactModel::new(mats.clone(), Geometry::default(), deck_material(), 1e-4);
+        let state = ContactState {
+            reference: s.id.iter().copied().zip(s.position.iter().copied()).collect(),
+            pairs: records.into_iter().filter(|r| r.history.shear != DVec3::ZERO).collect(),
+            walls: Vec::new(),
+        };
+        model.import_state(&state, &s).expect("import");
+        let n = s.len();
+        let (mut f, mut t) = (vec![DVec3::ZERO; n], vec![DVec3::ZERO; n]);
+        let stats = model.accumulate(&s, dt, &mut f, &mut t);
+        prop_assert_eq!(stats.pair_contacts, cases.len());
+        let after = model.export_state();
+        for (i, j) in model.neighbor().pairs() {
+            let (i, j) = (i as usize, j as usize);
+            let coef = PairCoefficients::new(&mats[s.material[i] as usize], &mats[s.material[j] as usize]);
+            let kin = ContactKinematics::sphere_sphere(
+                s.position[i], s.position[j], s.radius[i], s.radius[j], s.mass[i], s.mass[j],
+                s.velocity[i], s.velocity[j], s.omega[i], s.omega[j],
+            ).expect("overlapping pair");
+            // The saved history is oriented lo id → hi id; the list's pair is first → second.
+            let (lo, hi) = (s.id[i].min(s.id[j]), s.id[i].max(s.id[j]));
+            let sign = if s.id[i] < s.id[j] { 1.0 } else { -1.0 };
+            let saved = state.pairs.iter().find(|r| (r.i, r.j) == (lo, hi)).map(|r| r.history.shear).unwrap_or(DVec3::ZERO);
+            let mut h = TangentialHistory { shear: saved * sign };
+            let cf = contact_force(&coef, &kin, &mut h, dt);
+            prop_assert!(same(f[i], cf.force_i), "force on first: {:?} vs {:?}", f[i], cf.force_i);
+            prop_assert!(same(f[j], -cf.force_i), "force on second: {:?} vs {:?}", f[j], -cf.force_i);
+            prop_assert!(same(t[i], cf.torque_i), "torque on first: {:?} vs {:?}", t[i], cf.torque_i);
+            prop_assert!(same(t[j], cf.torque_j), "torque on second: {:?} vs {:?}", t[j], cf.torque_j);
+            let new = after.pairs.iter().find(|r| (r.i, r.j) == (lo, hi)).map(|r| r.history.shear).unwrap_or(DVec3::ZERO);
+            prop_assert!(same(new * sign, h.shear), "history: {:?} vs {:?}", new * sign, h.shear);
+        }
+    }
+}
+
+/// The property above must exercise every branch of the law: count sliding and sticking
+/// contacts, β = 0 and CDT-free pairs over a fixed sample.
+#[test]
+fn kernel_cases_cover_all_branches() {
+    let mats = [deck_material(), second_material(), elastic_material()];
+    let mut rng = Rng(123);
+    let (mut sliding, mut sticking, mut elastic, mut no_roll) = (0, 0, 0, 0);
+    for _ in 0..400 {
+        let (ma, mb) = ((rng.next() * 3.0) as usize, (rng.next() * 3.0) as usize);
+        let coef = PairCoefficients::new(&mats[ma], &mats[mb]);
+        let r = 1e-3;
+        let kin = ContactKinematics::sphere_sphere(
+            DVec3::ZERO,
+            DVec3::new(2.0 * r * (1.0 - 0.02 * rng.next()), 0.0, 0.0),
+            r,
+            r,
+            1e-5,
+            1e-5,
+            (rng.vec() - DVec3::splat(0.5)) * 1.0,
+            DVec3::ZERO,
+            (rng.vec() - DVec3::splat(0.5)) * 600.0,
+            DVec3::ZERO,
+        )
+        .expect("contact");
+        let shear = if rng.next() < 0.5 {
+            (rng.vec() - DVec3::splat(0.5)) * 2e-4
+        } else {
+            DVec3::ZERO
+        };
+        let mut h = TangentialHistory { shear };
+        let cf = contact_force(&coef, &kin, &mut h, 1e-5);
+        if cf.sliding {
+            sliding += 1
+        } else {
+            sticking += 1
+        }
+        if coef.beta == 0.0 {
+            elastic += 1
+        }
+        if coef.rolling_friction == 0.0 {
+            no_roll += 1
+        }
+    }
+    assert!(
+        sliding > 20 && sticking > 20 && elastic > 10 && no_roll > 10,
+        "branch coverage too thin: sliding {sliding}, sticking {sticking}, β=0 {elastic}, no CDT {no_roll}"
+    );
+}
