@@ -1,0 +1,8 @@
+//! X3: a clamped rod propped on a block: the prop reaction of the propped cantilever.
+
+use validation::assert_checks;
+
+#[test]
+fn x3_propped_cantilever() {
+    assert_checks(&rodflow_tests::x3_propped_cantilever());
+}
