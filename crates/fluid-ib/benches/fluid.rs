@@ -1,0 +1,2 @@
+//! Placeholder replaced in stage 3.
+fn main() {}

@@ -1,0 +1,246 @@
+//! Sparse Cholesky (LLᵀ) of a [`Stencil`] with faer's low-level API: the symbolic analysis
+//! (AMD ordering, elimination tree, supernodal/simplicial choice) is done once per sparsity
+//! pattern; the numeric factorisation is redone only when the coefficients change (Δt,
+//! immersed geometry); the scratch [`MemBuffer`] is allocated once and reused by every
+//! factorisation and solve (DESIGN §4).
+//!
+//! Singular (floating) systems are made definite by eliminating one unknown per floating
+//! component (its value is pinned to zero, which is exact for a compatible right-hand side).
+
+use crate::error::{FluidError, Result};
+use crate::stencil::{Nullspace, Stencil};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+/// A factorised stencil operator.
+pub struct DirectCholesky {
+    n: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    values: Vec<f64>,
+    diag_slot: Vec<usize>,
+    /// `link_slot[d][i]`: value slot of link `(i, i+e_d)`, `usize::MAX` if not in the pattern.
+    link_slot: [Vec<usize>; 3],
+    symbolic: SymbolicCholesky<usize>,
+    l_values: Vec<f64>,
+    mem: MemBuffer,
+    pinned: Vec<bool>,
+    factored: bool,
+    /// Number of numeric factorisations performed.
+    pub factorisations: usize,
+}
+
+impl std::fmt::Debug for DirectCholesky {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DirectCholesky")
+            .field("n", &self.n)
+            .field("nnz", &self.values.len())
+            .field("l_nnz", &self.l_values.len())
+            .field("factorisations", &self.factorisations)
+            .finish()
+    }
+}
+
+impl DirectCholesky {
+    /// Symbolic analysis of the pattern of `a` (every link with non-zero weight now, plus the
+    /// diagonal); later coefficient changes may only zero links, not add new ones.
+    pub fn new(a: &Stencil, null: &Nullspace) -> Result<Self> {
+        let n = a.len();
+        // Pinned unknowns: the first member of each floating component.
+        let mut pinned = vec![false; n];
+        if !null.is_empty() {
+            let mut done = vec![false; null.n_comp];
+            for (i, &c) in null.comp.iter().enumerate() {
+                if c != u32::MAX && !done[c as usize] {
+                    done[c as usize] = true;
+                    pinned[i] = true;
+                }
+            }
+        }
+        // Upper-triangular CSC pattern: column j holds rows i ≤ j.
+        let mut cols: Vec<Vec<(usize, (usize, usize))>> = vec![Vec::new(); n];
+        // (row, (kind, payload)): kind 3 = diag; d = link direction with payload = link owner.
+        for j in 0..n {
+            cols[j].push((j, (3, j)));
+        }
+        for d in 0..3 {
+            for i in 0..n {
+                if a.w[d][i] != 0.0 {
+                    if let Some(j) = a.up(i, d) {
+                        if j != i {
+                            let (r, c) = if i < j { (i, j) } else { (j, i) };
+                            cols[c].push((r, (d, i)));
+                        }
+                    }
+                }
+            }
+        }
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        let mut diag_slot = vec![0usize; n];
+        let mut link_slot = [
+            vec![usize::MAX; n],
+            vec![usize::MAX; n],
+            vec![usize::MAX; n],
+        ];
+        col_ptr.push(0);
+        for (j, col) in cols.iter_mut().enumerate() {
+            col.sort_by_key(|e| e.0);
+            let mut last_row = usize::MAX;
+            for &(r, (kind, owner)) in col.iter() {
+                if r != last_row {
+                    row_idx.push(r);
+                    last_row = r;
+                }
+                let slot = row_idx.len() - 1;
+                if kind == 3 {
+                    diag_slot[j] = slot;
+                } else {
+                    link_slot[kind][owner] = slot;
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+        let nnz = row_idx.len();
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let symbolic = factorize_symbolic_cholesky(
+            sym,
+            Side::Upper,
+            SymmetricOrdering::Amd,
+            Default::default(),
+        )
+        .map_err(|e| FluidError::InvalidParameter {
+            field: "solver.direct",
+            value: format!("{e:?}"),
+            reason: "symbolic Cholesky analysis failed (out of memory?)",
+        })?;
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        let mem = MemBuffer::try_new(req).map_err(|_| FluidError::InvalidParameter {
+            field: "solver.direct",
+            value: format!("{n} unknowns"),
+            reason: "cannot allocate the factorisation workspace",
+        })?;
+        let l_values = vec![0.0; symbolic.len_val()];
+        let mut s = Self {
+            n,
+            col_ptr,
+            row_idx,
+            values: vec![0.0; nnz],
+            diag_slot,
+            link_slot,
+            symbolic,
+            l_values,
+            mem,
+            pinned,
+            factored: false,
+            factorisations: 0,
+        };
+        s.factor(a)?;
+        Ok(s)
+    }
+
+    /// Number of stored entries of the factor L.
+    pub fn factor_nnz(&self) -> usize {
+        self.l_values.len()
+    }
+
+    /// Bytes held (matrix, factor, workspace).
+    pub fn memory_bytes(&self) -> usize {
+        8 * (self.values.len() + self.l_values.len() + self.row_idx.len() + self.col_ptr.len())
+            + 8 * (self.diag_slot.len() + 3 * self.link_slot[0].len())
+            + self.mem.len()
+    }
+
+    /// Numeric refactorisation with the coefficients of `a` (same pattern).
+    pub fn factor(&mut self, a: &Stencil) -> Result<()> {
+        self.values.iter_mut().for_each(|v| *v = 0.0);
+        let n = self.n;
+        for i in 0..n {
+            if self.pinned[i] {
+                self.values[self.diag_slot[i]] = 1.0;
+            } else {
+                self.values[self.diag_slot[i]] = a.diag[i];
+            }
+        }
+        for d in 0..3 {
+            for i in 0..n {
+                let wl = a.w[d][i];
+                if wl == 0.0 {
+                    continue;
+                }
+                let slot = self.link_slot[d][i];
+                if slot == usize::MAX {
+                    return Err(FluidError::InvalidParameter {
+                        field: "solver.direct",
+                        value: format!("link ({i}, {d})"),
+                        reason: "operator gained a link outside the analysed pattern",
+                    });
+                }
+                let j = a.up(i, d).unwrap_or(i);
+                if self.pinned[i] || self.pinned[j] {
+                    continue;
+                }
+                self.values[slot] -= wl;
+            }
+        }
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx);
+        let mat = SparseColMatRef::new(sym, &self.values);
+        let stack = MemStack::new(&mut self.mem);
+        let res = self.symbolic.factorize_numeric_llt(
+            &mut self.l_values,
+            mat,
+            Side::Upper,
+            LltRegularization::default(),
+            Par::Seq,
+            stack,
+            Default::default(),
+        );
+        self.factorisations += 1;
+        match res {
+            Ok(_) => {
+                self.factored = true;
+                Ok(())
+            }
+            Err(_) => {
+                self.factored = false;
+                Err(FluidError::LinearSolveNotConverged {
+                    system: "direct",
+                    solver: "faer sparse Cholesky: non-positive pivot (matrix not positive definite)",
+                    iterations: 0,
+                    residual: f64::INFINITY,
+                    tolerance: 0.0,
+                })
+            }
+        }
+    }
+
+    /// Solves `A x = b` in place (`x` holds `b` on entry); pinned unknowns are set to 0.
+    pub fn solve_in_place(&mut self, x: &mut [f64]) {
+        for (i, p) in self.pinned.iter().enumerate() {
+            if *p {
+                x[i] = 0.0;
+            }
+        }
+        let llt = LltRef::<'_, usize, f64>::new(&self.symbolic, &self.l_values);
+        let stack = MemStack::new(&mut self.mem);
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(x, self.n, 1),
+            Par::Seq,
+            stack,
+        );
+    }
+
+    /// True after a successful numeric factorisation.
+    pub fn is_factored(&self) -> bool {
+        self.factored
+    }
+}

@@ -1,0 +1,695 @@
+//! Immersed bodies: moving spheres (eq 3) and static immersed solids, with the
+//! hydrodynamic force and torque of eq 4 from the discrete momentum balance.
+//!
+//! **Velocity constraint (eq 3).** Faces whose centre lies inside a body take the rigid-body
+//! velocity `v + ω × r` in the momentum step (identity rows). A fluid face whose neighbour
+//! lies inside a body replaces that link by a Dirichlet closure at the true surface: the
+//! surface point is the exact ray–sphere intersection at fraction θ of the link, and the
+//! viscous flux becomes `κ (u_Γ − u)/θ` (the symmetric ghost-value treatment of Gibou et al.,
+//! J. Comput. Phys. 176 (2002) 205). The operator stays symmetric positive definite and
+//! depends continuously on the sphere position: a face crossing the surface goes from
+//! "inside, u = u_Γ" to "outside, tied to u_Γ with weight κ/θ, θ → 0" without a jump, so the
+//! forces have no spikes when cells are covered or uncovered. The pressure is solved on the
+//! whole domain (the interior carries the rigid motion), so the pressure operator never
+//! changes when spheres move.
+//!
+//! **Loads (eq 4).** With `R_f = (A u* − b)_f` the residual of the plain (body-free) discrete
+//! momentum equation on the body's faces — the forcing the body exerts on the one-fluid
+//! system — the traction on the body is
+//! `F = ρ d/dt ∫_{V_p} u dV − ρ Σ_f R_f`, where the first term is the rate of change of the
+//! momentum of the fluid enclosed by the sphere (Uhlmann, J. Comput. Phys. 209 (2005) 448,
+//! eq 17), evaluated with the same BDF coefficients as the momentum equation; the torque is
+//! the same sum with the lever arm `r_f × e_c`. Because the plain operator is conservative,
+//! this equals the momentum flux through any surface enclosing the body.
+
+use crate::error::{FluidError, Result};
+use crate::grid::{BoxFace, Layout};
+use crate::solver::{BC_FIXED, IB, SOLID, SignedDistance, THETA_MIN, crossing_fraction};
+use crate::stencil::Stencil;
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+/// Kinematics of one immersed sphere (the particle side's input to the fluid).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SphereKinematics {
+    /// Centre (m).
+    pub position: DVec3,
+    /// Translational velocity (m/s).
+    pub velocity: DVec3,
+    /// Angular velocity (rad/s).
+    pub angular_velocity: DVec3,
+    /// Radius (m).
+    pub radius: f64,
+}
+
+impl SphereKinematics {
+    /// A sphere at rest.
+    pub fn at_rest(position: DVec3, radius: f64) -> Self {
+        Self {
+            position,
+            velocity: DVec3::ZERO,
+            angular_velocity: DVec3::ZERO,
+            radius,
+        }
+    }
+
+    /// Rigid-body velocity `v + ω × r` at offset `r` from the centre (eq 3).
+    pub fn velocity_at(&self, r: DVec3) -> DVec3 {
+        self.velocity + self.angular_velocity.cross(r)
+    }
+
+    /// Largest surface speed `|v| + |ω| a`.
+    pub fn max_speed(&self) -> f64 {
+        self.velocity.length() + self.angular_velocity.length() * self.radius
+    }
+}
+
+/// Hydrodynamic force and torque on a body (eq 4), torque about the sphere centre.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct HydroLoad {
+    /// Force (N).
+    pub force: DVec3,
+    /// Torque (N m).
+    pub torque: DVec3,
+}
+
+/// A body as seen by the row builder.
+enum Body<'a> {
+    Sphere(&'a SphereKinematics),
+    Static(&'a dyn SignedDistance),
+}
+
+impl Body<'_> {
+    #[inline]
+    fn inside(&self, layout: &Layout, x: DVec3) -> bool {
+        match self {
+            Body::Sphere(s) => {
+                layout.min_image(x, s.position).length_squared() < s.radius * s.radius
+            }
+            Body::Static(f) => f.signed_distance(x) < 0.0,
+        }
+    }
+
+    /// Fraction along `a → b` (a outside, b inside) where the surface is crossed.
+    fn theta(&self, layout: &Layout, a: DVec3, b: DVec3) -> f64 {
+        match self {
+            Body::Sphere(s) => {
+                let r0 = layout.min_image(a, s.position);
+                let d = b - a;
+                let dd = d.length_squared();
+                let rd = r0.dot(d);
+                let disc = (rd * rd - dd * (r0.length_squared() - s.radius * s.radius)).max(0.0);
+                ((-rd - disc.sqrt()) / dd).clamp(THETA_MIN, 1.0)
+            }
+            Body::Static(f) => {
+                crossing_fraction(*f, a, b, f.signed_distance(a), f.signed_distance(b))
+            }
+        }
+    }
+
+    #[inline]
+    fn velocity(&self, layout: &Layout, x: DVec3) -> DVec3 {
+        match self {
+            Body::Sphere(s) => s.velocity_at(layout.min_image(x, s.position)),
+            Body::Static(_) => DVec3::ZERO,
+        }
+    }
+}
+
+/// A face inside a body: fixed to the rigid velocity.
+#[derive(Debug, Clone, Copy)]
+struct Inside {
+    idx: usize,
+    body: u32,
+    value: f64,
+    /// Plain right-hand side (filled by `set_rhs`, used by the loads).
+    rhs_plain: f64,
+}
+
+/// A Dirichlet closure of face `idx` towards neighbour `nb` inside `body`.
+#[derive(Debug, Clone, Copy)]
+struct Closure {
+    idx: usize,
+    nb: usize,
+    body: u32,
+    kappa: f64,
+    theta: f64,
+    value: f64,
+}
+
+#[derive(Debug, Clone, Default)]
+struct Rows {
+    inside: [Vec<Inside>; 3],
+    closure: [Vec<Closure>; 3],
+}
+
+/// A static immersed body.
+struct StaticBody {
+    name: String,
+    sdf: Box<dyn SignedDistance>,
+    /// Torque reference point (centroid of its interior faces).
+    centre: DVec3,
+}
+
+/// State of all immersed bodies.
+pub(crate) struct IbState {
+    statics: Vec<StaticBody>,
+    static_rows: Option<Rows>,
+    rows: Rows,
+    /// Touched `w` entries `(component, direction, index)` and rows to restore.
+    touched_w: Vec<(u8, u8, usize)>,
+    owner: [Vec<u32>; 3],
+    spheres: Vec<SphereKinematics>,
+    loads: Vec<HydroLoad>,
+    static_loads: Vec<HydroLoad>,
+    applied_geometry: Vec<(DVec3, f64)>,
+    applied_once: bool,
+}
+
+impl IbState {
+    pub fn new(layout: &Layout, immersed: Vec<(String, Box<dyn SignedDistance>)>) -> Self {
+        let statics = immersed
+            .into_iter()
+            .map(|(name, sdf)| StaticBody {
+                name,
+                sdf,
+                centre: DVec3::ZERO,
+            })
+            .collect::<Vec<_>>();
+        let nf = [0, 1, 2].map(|c| layout.faces(c).len());
+        Self {
+            static_loads: vec![HydroLoad::default(); statics.len()],
+            statics,
+            static_rows: None,
+            rows: Rows::default(),
+            touched_w: Vec::new(),
+            owner: [0, 1, 2].map(|c| vec![u32::MAX; nf[c]]),
+            spheres: Vec::new(),
+            loads: Vec::new(),
+            applied_geometry: Vec::new(),
+            applied_once: false,
+        }
+    }
+
+    /// Largest surface speed of the current spheres.
+    pub fn max_body_speed(&self) -> f64 {
+        self.spheres
+            .iter()
+            .map(|s| s.max_speed())
+            .fold(0.0, f64::max)
+    }
+
+    /// Loads of the spheres of the last step.
+    pub fn sphere_loads(&self) -> &[HydroLoad] {
+        &self.loads
+    }
+
+    /// Loads of the static bodies with their names.
+    pub fn static_loads(&self) -> Vec<(String, HydroLoad)> {
+        self.statics
+            .iter()
+            .zip(&self.static_loads)
+            .map(|(b, l)| (b.name.clone(), *l))
+            .collect()
+    }
+
+    /// True if `x` is inside a static body or a sphere of the last step.
+    pub fn contains(&self, layout: &Layout, x: DVec3) -> bool {
+        self.statics.iter().any(|b| b.sdf.signed_distance(x) < 0.0)
+            || self
+                .spheres
+                .iter()
+                .any(|s| layout.min_image(x, s.position).length_squared() < s.radius * s.radius)
+    }
+
+    /// Rejects spheres that are non-finite, unresolved, leave the domain or cut a wall.
+    pub fn validate_spheres(
+        &self,
+        layout: &Layout,
+        walls: Option<&dyn SignedDistance>,
+        spheres: &[SphereKinematics],
+    ) -> Result<()> {
+        let g = layout.grid;
+        let h = g.spacing;
+        for (i, s) in spheres.iter().enumerate() {
+            let bad = |field: &'static str, v: String, reason: &'static str| {
+                Err(FluidError::InvalidSphere {
+                    index: i,
+                    field,
+                    value: v,
+                    reason,
+                })
+            };
+            if !(s.radius.is_finite() && s.radius > 0.0) {
+                return bad(
+                    "radius",
+                    format!("{:e}", s.radius),
+                    "must be finite and > 0",
+                );
+            }
+            if s.radius < h {
+                return bad(
+                    "radius",
+                    format!("{:e}", s.radius),
+                    "below one grid spacing: the sphere is not resolved",
+                );
+            }
+            if !s.position.is_finite() {
+                return bad("position", format!("{:?}", s.position), "must be finite");
+            }
+            if !s.velocity.is_finite() {
+                return bad("velocity", format!("{:?}", s.velocity), "must be finite");
+            }
+            if !s.angular_velocity.is_finite() {
+                return bad(
+                    "angular_velocity",
+                    format!("{:?}", s.angular_velocity),
+                    "must be finite",
+                );
+            }
+            let lo = g.origin;
+            let hi = g.max();
+            for a in 0..3 {
+                if layout.periodic[a] {
+                    continue;
+                }
+                if s.position[a] - s.radius < lo[a] {
+                    return Err(FluidError::SphereLeavesDomain {
+                        index: i,
+                        centre: s.position.to_array(),
+                        radius: s.radius,
+                        face: BoxFace::of(a, false).name(),
+                    });
+                }
+                if s.position[a] + s.radius > hi[a] {
+                    return Err(FluidError::SphereLeavesDomain {
+                        index: i,
+                        centre: s.position.to_array(),
+                        radius: s.radius,
+                        face: BoxFace::of(a, true).name(),
+                    });
+                }
+            }
+            if let Some(w) = walls {
+                let d = w.signed_distance(s.position);
+                if d < s.radius {
+                    return Err(FluidError::SphereOverlapsWall {
+                        index: i,
+                        centre: s.position.to_array(),
+                        radius: s.radius,
+                        distance: d,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Face index ranges (per axis, possibly wrapped) of component `c` within `r` of `x`.
+    fn face_range(layout: &Layout, c: usize, x: DVec3, r: f64) -> [Vec<usize>; 3] {
+        let g = layout.grid;
+        let fd = layout.faces(c);
+        let h = g.spacing;
+        [0, 1, 2].map(|a| {
+            let off = if a == c { 0.0 } else { 0.5 };
+            let lo = ((x[a] - r - g.origin[a]) / h - off).floor() as i64;
+            let hi = ((x[a] + r - g.origin[a]) / h - off).ceil() as i64;
+            let n = fd.n[a] as i64;
+            let mut v = Vec::new();
+            if layout.periodic[a] {
+                let span = (hi - lo + 1).min(n);
+                for t in 0..span {
+                    v.push((lo + t).rem_euclid(n) as usize);
+                }
+            } else {
+                for t in lo.max(0)..=hi.min(n - 1) {
+                    v.push(t as usize);
+                }
+            }
+            v
+        })
+    }
+
+    /// Builds rows for `body` (id `id`) over the candidate faces `cand` of component `c`.
+    #[allow(clippy::too_many_arguments)]
+    fn build_rows_for(
+        layout: &Layout,
+        base: &[Stencil; 3],
+        kind: &mut [Vec<u8>; 3],
+        owner: &mut [Vec<u32>; 3],
+        body: &Body,
+        id: u32,
+        cand: &[Vec<usize>; 3],
+        c: usize,
+        rows: &mut Rows,
+        inside_pass: bool,
+    ) {
+        let fd = layout.faces(c);
+        for &k in &cand[2] {
+            for &j in &cand[1] {
+                for &i in &cand[0] {
+                    let idx = fd.idx(i, j, k);
+                    let kd = kind[c][idx];
+                    if kd == BC_FIXED || kd == SOLID {
+                        continue;
+                    }
+                    let x = layout.face_pos(c, [i, j, k]);
+                    if inside_pass {
+                        if kd != IB && body.inside(layout, x) {
+                            kind[c][idx] = IB;
+                            owner[c][idx] = id;
+                            rows.inside[c].push(Inside {
+                                idx,
+                                body: id,
+                                value: body.velocity(layout, x)[c],
+                                rhs_plain: 0.0,
+                            });
+                        }
+                        continue;
+                    }
+                    if kd == IB {
+                        continue;
+                    }
+                    let st = &base[c];
+                    for d in 0..3 {
+                        for up in [false, true] {
+                            let (nb, kappa) = if up {
+                                match st.up(idx, d) {
+                                    Some(g) => (g, st.w[d][idx]),
+                                    None => continue,
+                                }
+                            } else {
+                                match st.down(idx, d) {
+                                    Some(g) => (g, st.w[d][g]),
+                                    None => continue,
+                                }
+                            };
+                            if kappa == 0.0 || kind[c][nb] != IB || owner[c][nb] != id {
+                                continue;
+                            }
+                            let xg = x + layout.min_image(layout.face_pos(c, fd.ijk(nb)), x);
+                            let th = body.theta(layout, x, xg);
+                            let xs = x + th * (xg - x);
+                            rows.closure[c].push(Closure {
+                                idx,
+                                nb,
+                                body: id,
+                                kappa,
+                                theta: th,
+                                value: body.velocity(layout, xs)[c],
+                            });
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Rebuilds the immersed rows of the momentum operators (restoring the previous ones
+    /// first); returns which components changed.
+    pub fn apply(
+        &mut self,
+        layout: &Layout,
+        base: &[Stencil; 3],
+        vel: &mut [Stencil; 3],
+        kind: &mut [Vec<u8>; 3],
+        spheres: &[SphereKinematics],
+        _walls: Option<&dyn SignedDistance>,
+    ) -> [bool; 3] {
+        let geometry: Vec<(DVec3, f64)> = spheres.iter().map(|s| (s.position, s.radius)).collect();
+        let same_geometry = self.applied_once && geometry == self.applied_geometry;
+        if self.statics.is_empty()
+            && spheres.is_empty()
+            && self.rows.inside.iter().all(|v| v.is_empty())
+        {
+            self.applied_once = true;
+            self.applied_geometry = geometry;
+            self.spheres = spheres.to_vec();
+            return [false; 3];
+        }
+        if same_geometry {
+            // Operator unchanged; refresh the imposed velocities only.
+            self.refresh_values(layout, spheres);
+            self.spheres = spheres.to_vec();
+            return [false; 3];
+        }
+        // Restore.
+        for c in 0..3 {
+            for r in &self.rows.inside[c] {
+                kind[c][r.idx] = crate::solver::UNKNOWN;
+                self.owner[c][r.idx] = u32::MAX;
+                vel[c].diag[r.idx] = base[c].diag[r.idx];
+                vel[c].active[r.idx] = base[c].active[r.idx];
+            }
+            for r in &self.rows.closure[c] {
+                vel[c].diag[r.idx] = base[c].diag[r.idx];
+            }
+        }
+        for &(c, d, i) in &self.touched_w {
+            vel[c as usize].w[d as usize][i] = base[c as usize].w[d as usize][i];
+        }
+        self.touched_w.clear();
+        let had_rows = self.rows.inside.iter().any(|v| !v.is_empty());
+
+        // Static bodies: rows computed once.
+        if self.static_rows.is_none() && !self.statics.is_empty() {
+            let mut rows = Rows::default();
+            for (bi, b) in self.statics.iter_mut().enumerate() {
+                let body = Body::Static(b.sdf.as_ref());
+                let mut sum = DVec3::ZERO;
+                let mut cnt = 0.0;
+                for c in 0..3 {
+                    let fd = layout.faces(c);
+                    let all = [0, 1, 2].map(|a| (0..fd.n[a]).collect::<Vec<usize>>());
+                    let before = rows.inside[c].len();
+                    Self::build_rows_for(
+                        layout,
+                        base,
+                        kind,
+                        &mut self.owner,
+                        &body,
+                        bi as u32,
+                        &all,
+                        c,
+                        &mut rows,
+                        true,
+                    );
+                    for r in &rows.inside[c][before..] {
+                        sum += layout.face_pos(c, fd.ijk(r.idx));
+                        cnt += 1.0;
+                    }
+                }
+                b.centre = if cnt > 0.0 { sum / cnt } else { DVec3::ZERO };
+            }
+            for (bi, b) in self.statics.iter().enumerate() {
+                let body = Body::Static(b.sdf.as_ref());
+                for c in 0..3 {
+                    let fd = layout.faces(c);
+                    let all = [0, 1, 2].map(|a| (0..fd.n[a]).collect::<Vec<usize>>());
+                    Self::build_rows_for(
+                        layout,
+                        base,
+                        kind,
+                        &mut self.owner,
+                        &body,
+                        bi as u32,
+                        &all,
+                        c,
+                        &mut rows,
+                        false,
+                    );
+                }
+            }
+            // Undo the marks; they are re-applied below with the sphere rows.
+            for c in 0..3 {
+                for r in &rows.inside[c] {
+                    kind[c][r.idx] = crate::solver::UNKNOWN;
+                    self.owner[c][r.idx] = u32::MAX;
+                }
+            }
+            self.static_rows = Some(rows);
+        }
+        let mut rows = self.static_rows.clone().unwrap_or_default();
+        for c in 0..3 {
+            for r in &rows.inside[c] {
+                kind[c][r.idx] = IB;
+                self.owner[c][r.idx] = r.body;
+            }
+        }
+        let ns = self.statics.len() as u32;
+        for pass in [true, false] {
+            for (si, s) in spheres.iter().enumerate() {
+                let body = Body::Sphere(s);
+                let id = ns + si as u32;
+                let h = layout.grid.spacing;
+                for c in 0..3 {
+                    let cand = Self::face_range(layout, c, s.position, s.radius + 1.5 * h);
+                    Self::build_rows_for(
+                        layout,
+                        base,
+                        kind,
+                        &mut self.owner,
+                        &body,
+                        id,
+                        &cand,
+                        c,
+                        &mut rows,
+                        pass,
+                    );
+                }
+            }
+        }
+        for c in 0..3 {
+            let kc = &kind[c];
+            rows.closure[c].retain(|r| kc[r.idx] != IB);
+        }
+        // Apply to the operators.
+        for c in 0..3 {
+            let st = &mut vel[c];
+            for r in &rows.inside[c] {
+                st.diag[r.idx] = 1.0;
+                st.active[r.idx] = false;
+                for d in 0..3 {
+                    if st.w[d][r.idx] != 0.0 {
+                        st.w[d][r.idx] = 0.0;
+                        self.touched_w.push((c as u8, d as u8, r.idx));
+                    }
+                    if let Some(m) = st.down(r.idx, d) {
+                        if st.w[d][m] != 0.0 {
+                            st.w[d][m] = 0.0;
+                            self.touched_w.push((c as u8, d as u8, m));
+                        }
+                    }
+                }
+            }
+            for r in &rows.closure[c] {
+                st.diag[r.idx] += r.kappa * (1.0 / r.theta - 1.0);
+            }
+        }
+        self.rows = rows;
+        self.applied_once = true;
+        self.applied_geometry = geometry;
+        self.spheres = spheres.to_vec();
+        let has_rows = self.rows.inside.iter().any(|v| !v.is_empty())
+            || self.rows.closure.iter().any(|v| !v.is_empty());
+        let changed = has_rows || had_rows;
+        [changed; 3]
+    }
+
+    /// Updates the imposed velocities for unchanged geometry (new v, ω).
+    fn refresh_values(&mut self, layout: &Layout, spheres: &[SphereKinematics]) {
+        let ns = self.statics.len();
+        for c in 0..3 {
+            let fd = layout.faces(c);
+            for r in self.rows.inside[c].iter_mut() {
+                if (r.body as usize) >= ns {
+                    let s = &spheres[r.body as usize - ns];
+                    let x = layout.face_pos(c, fd.ijk(r.idx));
+                    r.value = s.velocity_at(layout.min_image(x, s.position))[c];
+                }
+            }
+            for r in self.rows.closure[c].iter_mut() {
+                if (r.body as usize) >= ns {
+                    let s = &spheres[r.body as usize - ns];
+                    let x = layout.face_pos(c, fd.ijk(r.idx));
+                    let xg = x + layout.min_image(layout.face_pos(c, fd.ijk(r.nb)), x);
+                    let xs = x + r.theta * (xg - x);
+                    r.value = s.velocity_at(layout.min_image(xs, s.position))[c];
+                }
+            }
+        }
+    }
+
+    /// Imposes the body rows on the right-hand side of component `c` (keeping the plain
+    /// values for the loads).
+    pub fn set_rhs(&mut self, c: usize, rhs: &mut [f64]) {
+        for r in self.rows.inside[c].iter_mut() {
+            r.rhs_plain = rhs[r.idx];
+        }
+        for r in &self.rows.closure[c] {
+            rhs[r.idx] += r.kappa / r.theta * r.value;
+        }
+        for r in &self.rows.inside[c] {
+            rhs[r.idx] = r.value;
+        }
+    }
+
+    /// Loads from the discrete momentum balance (module docs); `coef = (a0, a1, a2)/Δt`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn compute_loads(
+        &mut self,
+        layout: &Layout,
+        base: &[Stencil; 3],
+        ustar: &[Vec<f64>; 3],
+        un: &[Vec<f64>; 3],
+        uo: &[Vec<f64>; 3],
+        coef: (f64, f64, f64),
+        rho: f64,
+    ) {
+        let ns = self.statics.len();
+        let nb = ns + self.spheres.len();
+        let mut f = vec![DVec3::ZERO; nb];
+        let mut t = vec![DVec3::ZERO; nb];
+        let centre = |b: usize| -> DVec3 {
+            if b < ns {
+                self.statics[b].centre
+            } else {
+                self.spheres[b - ns].position
+            }
+        };
+        for c in 0..3 {
+            let fd = layout.faces(c);
+            let st = &base[c];
+            let us = &ustar[c];
+            let mut e = DVec3::ZERO;
+            e[c] = 1.0;
+            for r in &self.rows.inside[c] {
+                let i = r.idx;
+                // Plain row applied to u*.
+                let mut au = st.diag[i] * us[i];
+                for d in 0..3 {
+                    if let Some(g) = st.up(i, d) {
+                        au -= st.w[d][i] * us[g];
+                    }
+                    if let Some(g) = st.down(i, d) {
+                        au -= st.w[d][g] * us[g];
+                    }
+                }
+                let res = au - r.rhs_plain;
+                let inertia = st.vol[i] * (coef.0 * us[i] + coef.1 * un[c][i] + coef.2 * uo[c][i]);
+                let q = res - inertia;
+                let b = r.body as usize;
+                let x = layout.face_pos(c, fd.ijk(i));
+                let arm = layout.min_image(x, centre(b));
+                f[b] -= rho * q * e;
+                t[b] -= rho * q * arm.cross(e);
+            }
+            for r in &self.rows.closure[c] {
+                let i = r.idx;
+                let res = r.kappa * (us[i] - us[r.nb]) - r.kappa / r.theta * (us[i] - r.value);
+                let b = r.body as usize;
+                let x = layout.face_pos(c, fd.ijk(i));
+                let arm = layout.min_image(x, centre(b));
+                f[b] -= rho * res * e;
+                t[b] -= rho * res * arm.cross(e);
+            }
+        }
+        self.static_loads = (0..ns)
+            .map(|b| HydroLoad {
+                force: f[b],
+                torque: t[b],
+            })
+            .collect();
+        self.loads = (ns..nb)
+            .map(|b| HydroLoad {
+                force: f[b],
+                torque: t[b],
+            })
+            .collect();
+    }
+
+    /// Records the spheres of a completed step.
+    pub fn commit(&mut self, spheres: &[SphereKinematics]) {
+        self.spheres = spheres.to_vec();
+    }
+}

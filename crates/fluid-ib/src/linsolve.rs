@@ -1,0 +1,469 @@
+//! Linear solvers behind one trait (DESIGN §4): faer sparse Cholesky for small systems and a
+//! matrix-free geometric multigrid (aggregation coarsening, red–black Gauss–Seidel smoothing,
+//! faer Cholesky on the coarsest level) used either as a stand-alone V-cycle iteration or as
+//! the preconditioner of conjugate gradients. Every solve reports iterations and residuals.
+
+use crate::direct::DirectCholesky;
+use crate::error::{FluidError, Result};
+use crate::stencil::{Nullspace, Stencil, axpy, dot, norm, xpby};
+use serde::{Deserialize, Serialize};
+
+/// Which linear solver to use for a system.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SolverKind {
+    /// Direct for systems up to [`SolverOptions::direct_max_unknowns`], else multigrid-PCG.
+    Auto,
+    /// faer sparse Cholesky (symbolic once, numeric refactorisation on coefficient change).
+    Direct,
+    /// Stand-alone multigrid V-cycles.
+    Multigrid,
+    /// Conjugate gradients preconditioned by one multigrid V-cycle.
+    MgPcg,
+}
+
+/// Linear-solver settings shared by the four systems (u, v, w, pressure).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SolverOptions {
+    /// Solver for the three momentum (Helmholtz) systems.
+    pub velocity: SolverKind,
+    /// Solver for the pressure (Poisson) system.
+    pub pressure: SolverKind,
+    /// `Auto` uses the direct solver up to this many unknowns per system.
+    pub direct_max_unknowns: usize,
+    /// Relative residual tolerance `‖b − Ax‖₂ ≤ tol ‖b‖₂` of the momentum solves.
+    pub velocity_tolerance: f64,
+    /// Relative residual tolerance of the pressure solve.
+    pub pressure_tolerance: f64,
+    /// Iteration cap (V-cycles or CG iterations) before [`FluidError::LinearSolveNotConverged`].
+    pub max_iterations: usize,
+    /// Pre- and post-smoothing red–black Gauss–Seidel sweeps per level.
+    pub smoothing_sweeps: usize,
+    /// Coarsest multigrid level is solved directly once it has at most this many unknowns.
+    pub coarse_max_unknowns: usize,
+}
+
+impl Default for SolverOptions {
+    fn default() -> Self {
+        Self {
+            velocity: SolverKind::Auto,
+            pressure: SolverKind::Auto,
+            direct_max_unknowns: 40_000,
+            velocity_tolerance: 1e-10,
+            pressure_tolerance: 1e-10,
+            max_iterations: 200,
+            smoothing_sweeps: 2,
+            coarse_max_unknowns: 4096,
+        }
+    }
+}
+
+impl SolverOptions {
+    /// Validates tolerances and counts.
+    pub fn validate(&self) -> Result<()> {
+        for (f, v) in [
+            ("solver.velocity_tolerance", self.velocity_tolerance),
+            ("solver.pressure_tolerance", self.pressure_tolerance),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v < 1.0) {
+                return Err(FluidError::InvalidParameter {
+                    field: f,
+                    value: format!("{v:e}"),
+                    reason: "must be in (0, 1)",
+                });
+            }
+        }
+        for (f, v) in [
+            ("solver.max_iterations", self.max_iterations),
+            ("solver.smoothing_sweeps", self.smoothing_sweeps),
+            ("solver.coarse_max_unknowns", self.coarse_max_unknowns),
+        ] {
+            if v == 0 {
+                return Err(FluidError::InvalidParameter {
+                    field: f,
+                    value: "0".into(),
+                    reason: "must be ≥ 1",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Outcome of one linear solve.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct SolveStats {
+    /// Iterations (V-cycles or CG iterations; 1 for a direct solve).
+    pub iterations: usize,
+    /// Relative residual of the initial guess.
+    pub initial_residual: f64,
+    /// Relative residual of the result.
+    pub final_residual: f64,
+}
+
+/// A linear solver for one [`Stencil`] system.
+pub trait LinearSolver: Send + Sync {
+    /// Short name for reports.
+    fn name(&self) -> &'static str;
+    /// Re-reads the coefficients of `a` (same pattern, changed values).
+    fn update(&mut self, a: &Stencil) -> Result<()>;
+    /// Solves `a x = b` to relative residual `tol`, starting from `x`.
+    fn solve(
+        &mut self,
+        a: &Stencil,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+        max_iter: usize,
+        system: &'static str,
+    ) -> Result<SolveStats>;
+    /// Bytes of solver-owned memory.
+    fn memory_bytes(&self) -> usize;
+}
+
+/// Creates the solver of `kind` for operator `a` with null space `null`.
+pub fn make_solver(
+    kind: SolverKind,
+    a: &Stencil,
+    null: &Nullspace,
+    opt: &SolverOptions,
+) -> Result<Box<dyn LinearSolver>> {
+    let kind = match kind {
+        SolverKind::Auto => {
+            if a.len() <= opt.direct_max_unknowns {
+                SolverKind::Direct
+            } else {
+                SolverKind::MgPcg
+            }
+        }
+        k => k,
+    };
+    Ok(match kind {
+        SolverKind::Direct => Box::new(Direct::new(a, null)?),
+        SolverKind::Multigrid => Box::new(Multigrid::new(a, null, opt, false)?),
+        _ => Box::new(Multigrid::new(a, null, opt, true)?),
+    })
+}
+
+fn rel_residual(
+    a: &Stencil,
+    b: &[f64],
+    x: &[f64],
+    r: &mut [f64],
+    null: &Nullspace,
+    bn: f64,
+) -> f64 {
+    a.residual(b, x, r);
+    null.project(r);
+    norm(r) / bn
+}
+
+/// Direct sparse Cholesky solver.
+pub struct Direct {
+    chol: DirectCholesky,
+    null: Nullspace,
+    r: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Direct {
+    /// Analyses and factorises `a`.
+    pub fn new(a: &Stencil, null: &Nullspace) -> Result<Self> {
+        Ok(Self {
+            chol: DirectCholesky::new(a, null)?,
+            null: null.clone(),
+            r: vec![0.0; a.len()],
+            b: vec![0.0; a.len()],
+        })
+    }
+}
+
+impl LinearSolver for Direct {
+    fn name(&self) -> &'static str {
+        "faer sparse Cholesky"
+    }
+    fn update(&mut self, a: &Stencil) -> Result<()> {
+        self.chol.factor(a)
+    }
+    fn solve(
+        &mut self,
+        a: &Stencil,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+        _max_iter: usize,
+        system: &'static str,
+    ) -> Result<SolveStats> {
+        self.b.copy_from_slice(b);
+        self.null.project(&mut self.b);
+        let bn = norm(&self.b);
+        if bn == 0.0 {
+            x.iter_mut().for_each(|v| *v = 0.0);
+            return Ok(SolveStats {
+                iterations: 0,
+                initial_residual: 0.0,
+                final_residual: 0.0,
+            });
+        }
+        let r0 = rel_residual(a, &self.b, x, &mut self.r, &self.null, bn);
+        x.copy_from_slice(&self.b);
+        self.chol.solve_in_place(x);
+        let r1 = rel_residual(a, &self.b, x, &mut self.r, &self.null, bn);
+        if !(r1 <= tol.max(1e-11)) {
+            return Err(FluidError::LinearSolveNotConverged {
+                system,
+                solver: self.name(),
+                iterations: 1,
+                residual: r1,
+                tolerance: tol,
+            });
+        }
+        Ok(SolveStats {
+            iterations: 1,
+            initial_residual: r0,
+            final_residual: r1,
+        })
+    }
+    fn memory_bytes(&self) -> usize {
+        self.chol.memory_bytes() + 16 * self.r.len()
+    }
+}
+
+struct Level {
+    a: Stencil,
+    x: Vec<f64>,
+    b: Vec<f64>,
+    r: Vec<f64>,
+}
+
+/// Geometric multigrid (V-cycle) and multigrid-preconditioned CG.
+pub struct Multigrid {
+    levels: Vec<Level>,
+    coarse: DirectCholesky,
+    pcg: bool,
+    sweeps: usize,
+    lap_scale: f64,
+    coarse_max: usize,
+    null: Nullspace,
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+    vr: Vec<f64>,
+}
+
+impl Multigrid {
+    /// Builds the hierarchy of `a`.
+    pub fn new(a: &Stencil, null: &Nullspace, opt: &SolverOptions, pcg: bool) -> Result<Self> {
+        let n = a.len();
+        let lap_scale = 0.5;
+        let levels = Self::build_levels(a, lap_scale, opt.coarse_max_unknowns);
+        let coarse = match levels.last() {
+            Some(l) => DirectCholesky::new(&l.a, &Nullspace::find(&l.a))?,
+            None => DirectCholesky::new(a, null)?,
+        };
+        Ok(Self {
+            levels,
+            coarse,
+            pcg,
+            sweeps: opt.smoothing_sweeps,
+            lap_scale,
+            coarse_max: opt.coarse_max_unknowns,
+            null: null.clone(),
+            r: vec![0.0; n],
+            z: vec![0.0; n],
+            p: vec![0.0; n],
+            q: vec![0.0; n],
+            b: vec![0.0; n],
+            vr: vec![0.0; n],
+        })
+    }
+
+    fn build_levels(a: &Stencil, lap_scale: f64, coarse_max: usize) -> Vec<Level> {
+        let mut levels = Vec::new();
+        if a.len() <= coarse_max {
+            return levels;
+        }
+        let mut cur = a.coarsen(lap_scale);
+        loop {
+            let n = cur.len();
+            let can = cur.dims.n.iter().any(|&m| m > 1);
+            let next = if n > coarse_max && can {
+                Some(cur.coarsen(lap_scale))
+            } else {
+                None
+            };
+            levels.push(Level {
+                a: cur,
+                x: vec![0.0; n],
+                b: vec![0.0; n],
+                r: vec![0.0; n],
+            });
+            match next {
+                Some(c) => cur = c,
+                None => break,
+            }
+        }
+        levels
+    }
+
+    /// Number of levels including the finest.
+    pub fn n_levels(&self) -> usize {
+        self.levels.len() + 1
+    }
+
+    fn cycle(levels: &mut [Level], coarse: &mut DirectCholesky, sweeps: usize) {
+        let (lev, rest) = levels.split_first_mut().expect("non-empty");
+        if rest.is_empty() {
+            lev.x.copy_from_slice(&lev.b);
+            coarse.solve_in_place(&mut lev.x);
+            return;
+        }
+        lev.x.iter_mut().for_each(|v| *v = 0.0);
+        lev.a.smooth(&lev.b, &mut lev.x, sweeps, false);
+        lev.a.residual(&lev.b, &lev.x, &mut lev.r);
+        lev.a.restrict(rest[0].a.dims, &lev.r, &mut rest[0].b);
+        Self::cycle(rest, coarse, sweeps);
+        lev.a.prolong_add(rest[0].a.dims, &rest[0].x, &mut lev.x);
+        lev.a.smooth(&lev.b, &mut lev.x, sweeps, true);
+    }
+
+    /// One V-cycle on the finest level improving `x` for `a x = b`.
+    fn vcycle(&mut self, a: &Stencil, b: &[f64], x: &mut [f64]) {
+        if self.levels.is_empty() {
+            x.copy_from_slice(b);
+            self.coarse.solve_in_place(x);
+            return;
+        }
+        a.smooth(b, x, self.sweeps, false);
+        a.residual(b, x, &mut self.vr);
+        let cd = self.levels[0].a.dims;
+        a.restrict(cd, &self.vr, &mut self.levels[0].b);
+        Self::cycle(&mut self.levels, &mut self.coarse, self.sweeps);
+        a.prolong_add(cd, &self.levels[0].x, x);
+        a.smooth(b, x, self.sweeps, true);
+    }
+}
+
+impl LinearSolver for Multigrid {
+    fn name(&self) -> &'static str {
+        if self.pcg {
+            "multigrid-preconditioned CG"
+        } else {
+            "multigrid V-cycle"
+        }
+    }
+
+    fn update(&mut self, a: &Stencil) -> Result<()> {
+        self.levels = Self::build_levels(a, self.lap_scale, self.coarse_max);
+        match self.levels.last() {
+            Some(l) => {
+                let null = Nullspace::find(&l.a);
+                if null.is_empty() {
+                    // Same pattern as before (links can only vanish): refactorise in place.
+                    if self.coarse.factor(&l.a).is_err() {
+                        self.coarse = DirectCholesky::new(&l.a, &null)?;
+                    }
+                } else {
+                    self.coarse = DirectCholesky::new(&l.a, &null)?;
+                }
+            }
+            None => self.coarse.factor(a)?,
+        }
+        Ok(())
+    }
+
+    fn solve(
+        &mut self,
+        a: &Stencil,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+        max_iter: usize,
+        system: &'static str,
+    ) -> Result<SolveStats> {
+        let mut bb = std::mem::take(&mut self.b);
+        bb.copy_from_slice(b);
+        self.null.project(&mut bb);
+        let bn = norm(&bb);
+        if bn == 0.0 {
+            x.iter_mut().for_each(|v| *v = 0.0);
+            self.b = bb;
+            return Ok(SolveStats::default());
+        }
+        let mut r = std::mem::take(&mut self.r);
+        let r0 = rel_residual(a, &bb, x, &mut r, &self.null, bn);
+        let mut res = r0;
+        let mut it = 0;
+        if res > tol {
+            if self.pcg {
+                let mut z = std::mem::take(&mut self.z);
+                let mut p = std::mem::take(&mut self.p);
+                let mut q = std::mem::take(&mut self.q);
+                z.iter_mut().for_each(|v| *v = 0.0);
+                self.vcycle(a, &r, &mut z);
+                self.null.project(&mut z);
+                p.copy_from_slice(&z);
+                let mut rz = dot(&r, &z);
+                while it < max_iter {
+                    it += 1;
+                    a.apply(&p, &mut q);
+                    let pq = dot(&p, &q);
+                    if !(pq > 0.0) {
+                        break;
+                    }
+                    let alpha = rz / pq;
+                    axpy(alpha, &p, x);
+                    axpy(-alpha, &q, &mut r);
+                    self.null.project(&mut r);
+                    res = norm(&r) / bn;
+                    if res <= tol {
+                        break;
+                    }
+                    z.iter_mut().for_each(|v| *v = 0.0);
+                    self.vcycle(a, &r, &mut z);
+                    let rz_new = dot(&r, &z);
+                    let beta = rz_new / rz;
+                    rz = rz_new;
+                    xpby(&z, beta, &mut p);
+                }
+                // True residual (guards against drift of the recursive one).
+                res = rel_residual(a, &bb, x, &mut r, &self.null, bn);
+                self.z = z;
+                self.p = p;
+                self.q = q;
+            } else {
+                while it < max_iter && res > tol {
+                    it += 1;
+                    self.vcycle(a, &bb, x);
+                    self.null.project(x);
+                    res = rel_residual(a, &bb, x, &mut r, &self.null, bn);
+                }
+            }
+        }
+        self.r = r;
+        self.b = bb;
+        if !(res <= tol) {
+            return Err(FluidError::LinearSolveNotConverged {
+                system,
+                solver: self.name(),
+                iterations: it,
+                residual: res,
+                tolerance: tol,
+            });
+        }
+        Ok(SolveStats {
+            iterations: it,
+            initial_residual: r0,
+            final_residual: res,
+        })
+    }
+
+    fn memory_bytes(&self) -> usize {
+        let mut m = 8 * (self.r.len() * 6);
+        for l in &self.levels {
+            m += 8 * l.a.len() * (5 + 3) + l.a.len();
+        }
+        m + self.coarse.memory_bytes()
+    }
+}

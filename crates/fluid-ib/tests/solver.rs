@@ -1,0 +1,377 @@
+//! Solver properties: projection exactness, solver agreement, determinism, typed errors.
+
+use fluid_ib::*;
+use geometry::{FreeSide, Shape};
+use glam::DVec3;
+use proptest::prelude::*;
+
+/// Deterministic pseudo-random value in [-1, 1] from a position and a seed.
+fn noise(x: DVec3, seed: u64, c: u64) -> f64 {
+    let mut v = seed ^ c.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    for a in [x.x, x.y, x.z] {
+        v ^= a.to_bits().wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        v = (v ^ (v >> 31)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    }
+    (v >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+}
+
+fn bc_from(code: u8, axis: usize) -> (FaceBc, FaceBc) {
+    let _ = axis;
+    match code % 4 {
+        0 => (FaceBc::Periodic, FaceBc::Periodic),
+        1 => (FaceBc::NoSlip, FaceBc::NoSlip),
+        2 => (FaceBc::NoSlip, FaceBc::Pressure { pressure: 0.0 }),
+        _ => (
+            FaceBc::MovingWall {
+                velocity: DVec3::ZERO,
+            },
+            FaceBc::Pressure { pressure: 1.0 },
+        ),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, .. ProptestConfig::default() })]
+
+    /// After `project`, max |∇·u| < 1e-10 U/h for random fields, box conditions, a random
+    /// solid block from the shared geometry, and both solver families.
+    #[test]
+    fn projection_is_divergence_free(
+        nx in 3usize..10, ny in 3usize..10, nz in 1usize..8,
+        codes in proptest::array::uniform3(0u8..4),
+        block in proptest::array::uniform3(0.2f64..0.8),
+        size in 0.1f64..0.35,
+        seed in any::<u64>(),
+        use_mg in any::<bool>(),
+    ) {
+        let h = 1e-6;
+        let grid = Grid::new(DVec3::ZERO, [nx, ny, nz], h).unwrap();
+        let mut bc = BoundaryConditions::walls();
+        for (a, &cd) in codes.iter().enumerate() {
+            let (lo, hi) = bc_from(cd, a);
+            bc = bc.with(BoxFace::of(a, false), lo).with(BoxFace::of(a, true), hi);
+        }
+        let l = grid.lengths();
+        let centre = DVec3::new(block[0] * l.x, block[1] * l.y, block[2] * l.z);
+        let half = size * l;
+        let solid = Shape::Box { min: centre - half, max: centre + half, free: FreeSide::Outside };
+        let mut num = Numerics::default();
+        let kind = if use_mg { SolverKind::MgPcg } else { SolverKind::Direct };
+        num.solvers.pressure = kind;
+        num.solvers.velocity = kind;
+        num.solvers.pressure_tolerance = 1e-13;
+        num.solvers.coarse_max_unknowns = 16;
+        let mut s = FluidSolver::builder()
+            .grid(grid)
+            .fluid(FluidProperties::new(1000.0, 1e-6))
+            .boundary_conditions(bc)
+            .walls(solid)
+            .numerics(num)
+            .build()
+            .unwrap();
+        let u0 = 1e-3;
+        s.set_velocity(|x| DVec3::new(noise(x, seed, 0), noise(x, seed, 1), noise(x, seed, 2)) * u0);
+        let before = s.max_divergence();
+        s.project().unwrap();
+        let after = s.max_divergence();
+        prop_assert!(before > 1e-3 * u0 / h, "random field should not be divergence-free: {before:e}");
+        prop_assert!(after < 1e-10 * u0 / h, "max |div u| = {after:e} ≥ 1e-10 U/h = {:e}", 1e-10 * u0 / h);
+    }
+}
+
+fn channel(solver: SolverKind) -> FluidSolver {
+    // A 3D channel with a pressure drop, a solid post from the geometry, advection on.
+    let h = 1e-6;
+    let grid = Grid::new(DVec3::ZERO, [24, 12, 8], h).unwrap();
+    let bc = BoundaryConditions::walls()
+        .with(BoxFace::XMin, FaceBc::Pressure { pressure: 2e-2 })
+        .with(BoxFace::XMax, FaceBc::Pressure { pressure: 0.0 });
+    let post = Shape::Cylinder {
+        start: DVec3::new(10.3e-6, 5.7e-6, -1e-6),
+        end: DVec3::new(10.3e-6, 5.7e-6, 9e-6),
+        radius: 2.2e-6,
+        free: FreeSide::Outside,
+    };
+    let mut num = Numerics::default();
+    num.solvers.velocity = solver;
+    num.solvers.pressure = solver;
+    num.solvers.velocity_tolerance = 1e-12;
+    num.solvers.pressure_tolerance = 1e-12;
+    num.solvers.coarse_max_unknowns = 64;
+    FluidSolver::builder()
+        .grid(grid)
+        .fluid(FluidProperties::new(1000.0, 1e-6))
+        .boundary_conditions(bc)
+        .walls(post)
+        .numerics(num)
+        .build()
+        .unwrap()
+}
+
+/// Direct, multigrid-PCG and stand-alone multigrid give the same flow to solver tolerance.
+#[test]
+fn solvers_agree() {
+    let mut runs = Vec::new();
+    for kind in [SolverKind::Direct, SolverKind::MgPcg, SolverKind::Multigrid] {
+        let mut s = channel(kind);
+        for _ in 0..4 {
+            s.advance(1e-4, &[]).unwrap();
+        }
+        runs.push((kind, s.velocity(0).to_vec(), s.flow_rate(0, 12e-6).unwrap()));
+    }
+    let (_, u0, q0) = &runs[0];
+    let umax = u0.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(umax > 0.0);
+    for (kind, u, q) in &runs[1..] {
+        let d = u
+            .iter()
+            .zip(u0)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            d < 1e-8 * umax,
+            "{kind:?}: max |Δu| = {d:e} vs direct (u_max {umax:e}); tolerance 1e-8 u_max"
+        );
+        assert!(
+            ((q - q0) / q0).abs() < 1e-9,
+            "{kind:?}: Q = {q:e} vs direct {q0:e}"
+        );
+    }
+}
+
+/// Results are bitwise identical on 1 and 2 threads.
+#[test]
+fn deterministic_across_threads() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut s = channel(SolverKind::MgPcg);
+            for _ in 0..3 {
+                s.advance(1e-4, &[]).unwrap();
+            }
+            (s.velocity(0).to_vec(), s.pressure().to_vec())
+        })
+    };
+    let a = run(1);
+    let b = run(2);
+    assert!(
+        a.0.iter()
+            .zip(&b.0)
+            .all(|(x, y)| x.to_bits() == y.to_bits()),
+        "velocity differs between 1 and 2 threads"
+    );
+    assert!(
+        a.1.iter()
+            .zip(&b.1)
+            .all(|(x, y)| x.to_bits() == y.to_bits()),
+        "pressure differs between 1 and 2 threads"
+    );
+}
+
+fn base_builder() -> FluidBuilder {
+    FluidSolver::builder()
+        .grid(Grid::new(DVec3::ZERO, [8, 8, 8], 1e-6).unwrap())
+        .fluid(FluidProperties::new(1000.0, 1e-6))
+}
+
+#[test]
+fn rejects_bad_spacing_and_fit() {
+    for h in [0.0, -1.0, f64::NAN] {
+        let e = Grid::new(DVec3::ZERO, [4, 4, 4], h).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                FluidError::InvalidParameter {
+                    field: "grid.spacing",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+    }
+    let e = Grid::fit(DVec3::ZERO, DVec3::new(1.0, 1.0, 1.05), 0.1).unwrap_err();
+    assert!(
+        matches!(e, FluidError::GridDoesNotFit { axis: "z", .. }),
+        "{e}"
+    );
+    assert!(Grid::fit(DVec3::ZERO, DVec3::new(1.0, 2.0, 0.3), 0.1).is_ok());
+    let e = Grid::new(DVec3::ZERO, [4, 0, 4], 1.0).unwrap_err();
+    assert!(e.to_string().contains("grid.cells.y"), "{e}");
+}
+
+#[test]
+fn rejects_inconsistent_bcs() {
+    // Unpaired periodic face.
+    let e = base_builder()
+        .face(BoxFace::XMin, FaceBc::Periodic)
+        .build()
+        .err()
+        .unwrap();
+    assert!(
+        matches!(e, FluidError::InconsistentBoundaryConditions { .. }),
+        "{e}"
+    );
+    // All walls plus a flow-rate inflow: no outlet, mass cannot be conserved.
+    let e = base_builder()
+        .face(
+            BoxFace::XMin,
+            FaceBc::Inflow(InflowProfile::DuctFlowRate { flow_rate: 1e-15 }),
+        )
+        .build()
+        .err()
+        .unwrap();
+    assert!(
+        matches!(e, FluidError::InconsistentBoundaryConditions { .. }),
+        "{e}"
+    );
+    // Moving wall with a normal component.
+    let e = base_builder()
+        .face(
+            BoxFace::YMax,
+            FaceBc::MovingWall {
+                velocity: DVec3::new(1.0, 0.5, 0.0),
+            },
+        )
+        .build()
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("normal component"), "{e}");
+    // Inflow balanced by an equal outflow is fine (no pressure face: pressure floats).
+    let ok = base_builder()
+        .face(
+            BoxFace::XMin,
+            FaceBc::Inflow(InflowProfile::Uniform { speed: 1e-3 }),
+        )
+        .face(
+            BoxFace::XMax,
+            FaceBc::Inflow(InflowProfile::Uniform { speed: -1e-3 }),
+        )
+        .build();
+    assert!(ok.is_ok(), "{:?}", ok.err());
+    // Missing fields.
+    let e = FluidSolver::builder().build().err().unwrap();
+    assert!(matches!(e, FluidError::Missing { field: "grid" }), "{e}");
+    let e = base_builder()
+        .fluid(FluidProperties::new(-1.0, 1e-6))
+        .build()
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("fluid.density"), "{e}");
+}
+
+#[test]
+fn rejects_bad_spheres_and_steps() {
+    let wall = Shape::Plane {
+        point: DVec3::new(0.0, 2e-6, 0.0),
+        normal: DVec3::Y,
+    };
+    let mut s = base_builder().walls(wall).build().unwrap();
+    let c = DVec3::splat(4e-6);
+    let ok = SphereKinematics::at_rest(c, 1.5e-6);
+    assert!(s.advance(1e-3, &[ok]).is_ok());
+    let e = s
+        .advance(
+            1e-3,
+            &[SphereKinematics::at_rest(
+                DVec3::new(4e-6, 4e-6, 7.5e-6),
+                1.5e-6,
+            )],
+        )
+        .unwrap_err();
+    assert!(
+        matches!(e, FluidError::SphereLeavesDomain { face: "z_max", .. }),
+        "{e}"
+    );
+    let e = s
+        .advance(
+            1e-3,
+            &[SphereKinematics::at_rest(
+                DVec3::new(4e-6, 3e-6, 4e-6),
+                1.5e-6,
+            )],
+        )
+        .unwrap_err();
+    assert!(matches!(e, FluidError::SphereOverlapsWall { .. }), "{e}");
+    let e = s
+        .advance(1e-3, &[SphereKinematics::at_rest(c, 0.5e-6)])
+        .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            FluidError::InvalidSphere {
+                field: "radius",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let mut bad = ok;
+    bad.velocity.x = f64::NAN;
+    let e = s.advance(1e-3, &[bad]).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            FluidError::InvalidSphere {
+                field: "velocity",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    for dt in [0.0, -1.0, f64::INFINITY] {
+        assert!(s.advance(dt, &[]).is_err());
+    }
+    // A fast lid and a huge step violate the CFL limit (eq 10).
+    let mut s = base_builder()
+        .face(
+            BoxFace::YMax,
+            FaceBc::MovingWall {
+                velocity: DVec3::new(1.0, 0.0, 0.0),
+            },
+        )
+        .build()
+        .unwrap();
+    s.set_velocity(|_| DVec3::new(1.0, 0.0, 0.0));
+    let e = s.advance(1.0, &[]).unwrap_err();
+    assert!(matches!(e, FluidError::CflViolated { .. }), "{e}");
+    let dt = s.stable_dt();
+    assert!(dt > 0.0 && dt.is_finite());
+    assert!(s.advance(dt, &[]).is_ok());
+    for c in 0..3 {
+        assert!(s.velocity(c).iter().all(|v| v.is_finite()));
+    }
+}
+
+#[test]
+fn reports_non_convergence() {
+    let mut num = Numerics::default();
+    num.solvers.pressure = SolverKind::Multigrid;
+    num.solvers.velocity = SolverKind::Multigrid;
+    num.solvers.max_iterations = 1;
+    num.solvers.pressure_tolerance = 1e-14;
+    num.solvers.coarse_max_unknowns = 8;
+    let mut s = base_builder()
+        .face(
+            BoxFace::YMax,
+            FaceBc::MovingWall {
+                velocity: DVec3::new(1e-3, 0.0, 0.0),
+            },
+        )
+        .numerics(num)
+        .build()
+        .unwrap();
+    let before = s.velocity(0).to_vec();
+    let e = s.advance(1e-4, &[]).unwrap_err();
+    assert!(
+        matches!(e, FluidError::LinearSolveNotConverged { iterations: 1, .. }),
+        "{e}"
+    );
+    assert_eq!(
+        before,
+        s.velocity(0),
+        "a failed step must leave the state unchanged"
+    );
+}
