@@ -150,6 +150,23 @@ pub enum DemError {
         /// Sum of radii (m).
         contact: f64,
     },
+    /// A sphere overlaps a wall (its centre is closer than its radius to the wall surface, or
+    /// inside the solid) at start.
+    #[error(
+        "sphere {id} ({owner}) overlaps wall `{wall}` at start: centre {distance:e} m from its surface, radius {radius:e} m"
+    )]
+    WallOverlap {
+        /// Sphere id.
+        id: SphereId,
+        /// Its owner.
+        owner: Owner,
+        /// Wall name.
+        wall: String,
+        /// Signed distance of the centre to the wall surface (m; < 0 inside the solid).
+        distance: f64,
+        /// Sphere radius (m).
+        radius: f64,
+    },
     /// A sphere does not lie entirely inside the domain box at start.
     #[error(
         "sphere {id} ({owner}) at position {} with radius {radius:e} m is not inside the domain [{}, {}]",

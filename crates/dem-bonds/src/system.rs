@@ -554,6 +554,7 @@ impl DemSystem {
             }
         }
         check_overlaps(&spheres, &bonds, &owners)?;
+        check_wall_overlaps(&spheres, &owners, &config.walls)?;
         let report = time_step_report(&materials, &spheres, &bonds);
         if config.dt > report.limit && !config.allow_unstable_dt {
             return Err(DemError::TimeStepTooLarge {
@@ -664,6 +665,17 @@ impl DemSystem {
     /// Speed bound of the stability check (m/s).
     pub fn max_speed(&self) -> f64 {
         self.max_speed
+    }
+
+    /// Contact forces (sphere–sphere and sphere–wall) of the last force evaluation, per sphere
+    /// in storage order (N).
+    pub fn contact_forces(&self) -> &[DVec3] {
+        &self.contact_force
+    }
+
+    /// Contact torques of the last force evaluation, per sphere in storage order (N m).
+    pub fn contact_torques(&self) -> &[DVec3] {
+        &self.contact_torque
     }
 
     /// Contact statistics of the last force evaluation (`None` with contacts off).
@@ -1113,6 +1125,33 @@ impl DemSystem {
 /// Rejects any pair of spheres, not bonded to each other, whose centres are closer than the
 /// sum of their radii (1e-9 relative tolerance for touching spheres). Linked cells of size
 /// 2 r_max; the reported pair is the first found in id order.
+/// Relative overlap with a wall tolerated at start (a sphere placed exactly touching a wall is
+/// fine; one placed inside it is an input error, not a huge first-step force).
+const WALL_OVERLAP_TOLERANCE: f64 = 1e-6;
+
+fn check_wall_overlaps(
+    s: &Spheres,
+    owners: &[Owner],
+    walls: &geometry::Geometry,
+) -> Result<(), DemError> {
+    for k in 0..s.len() {
+        let (x, r) = (s.position[k], s.radius[k]);
+        for w in &walls.walls {
+            let d = w.shape.signed_distance(x);
+            if d < r * (1.0 - WALL_OVERLAP_TOLERANCE) {
+                return Err(DemError::WallOverlap {
+                    id: s.id[k],
+                    owner: owners[k],
+                    wall: w.name.clone(),
+                    distance: d,
+                    radius: r,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 fn check_overlaps(s: &Spheres, bonds: &[Bond], owners: &[Owner]) -> Result<(), DemError> {
     use std::collections::{HashMap, HashSet};
     let n = s.len();

@@ -400,3 +400,54 @@ fn sphere_leaving_the_domain_during_a_run_stops_it_with_a_diagnosis() {
         other => panic!("expected LeftDomain, got {other:?}"),
     }
 }
+
+#[test]
+fn sphere_overlapping_a_wall_at_start_is_named() {
+    // A rod whose first sphere (r = 1 µm) sits 0.5 µm above a floor plane: overlap 0.5 µm.
+    let mut rod = straight_rod(3, false);
+    rod.centreline = Centreline::Straight {
+        start: DVec3::new(0.0, 0.0, 0.5e-6),
+        direction: DVec3::X,
+        spheres: 3,
+    };
+    let mut cfg = config(ok_dt(&[straight_rod(2, false)]), DVec3::ZERO, false);
+    cfg.walls = geometry::Geometry {
+        walls: vec![geometry::Wall::new(
+            "floor",
+            geometry::Shape::Plane {
+                point: DVec3::ZERO,
+                normal: DVec3::Z,
+            },
+        )],
+    };
+    match DemSystem::new(
+        cfg.clone(),
+        vec![material(0.0)],
+        std::slice::from_ref(&rod),
+        &[],
+    ) {
+        Err(DemError::WallOverlap {
+            id,
+            owner,
+            wall,
+            distance,
+            radius,
+        }) => {
+            assert_eq!((id, owner), (0, Owner::Rod { rod: 0, index: 0 }));
+            assert_eq!(wall, "floor");
+            assert!(
+                (distance - 0.5e-6).abs() < 1e-15 && radius == 1e-6,
+                "distance {distance:e} (expected 5e-7), radius {radius:e}"
+            );
+        }
+        other => panic!("expected WallOverlap, got {other:?}"),
+    }
+    // Exactly touching is accepted.
+    rod.centreline = Centreline::Straight {
+        start: DVec3::new(0.0, 0.0, 1e-6),
+        direction: DVec3::X,
+        spheres: 3,
+    };
+    DemSystem::new(cfg, vec![material(0.0)], &[rod], &[])
+        .unwrap_or_else(|e| panic!("a sphere touching the floor must be accepted: {e}"));
+}
