@@ -25,6 +25,14 @@ pub fn suites() -> Vec<Suite> {
             name: "dem-bonds",
             run: dem_bonds::validation::all,
         },
+        Suite {
+            name: "rodflow-tests (DEM end to end)",
+            run: rodflow_tests::all,
+        },
+        Suite {
+            name: "fluid-ib",
+            run: fluid_ib::validation::all,
+        },
     ]
 }
 
