@@ -35,6 +35,38 @@ fn main() {
     }
     let steps = env("RODFLOW_STEPS", 2000);
     let threads = env("RODFLOW_THREADS", 1) as usize;
+    if env("RODFLOW_SYSTEM", 0) == 1 {
+        // The full DemSystem step on the deck at insertion (falling spheres, few contacts).
+        let mut sys = bench_cases::deck_system(bench_cases::DECK_SPHERES).expect("deck");
+        let (c0, t0) = (cpu_seconds(), std::time::Instant::now());
+        let rate = bench_cases::sphere_steps_per_second(&mut sys, steps, threads).expect("run");
+        let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
+        let ss = sys.spheres().len() as f64 * steps as f64;
+        println!(
+            "DemSystem at insertion, {threads} thread(s), {steps} steps: {rate:.3e} sphere-steps/s ({:.1} ns wall, {:.1} ns CPU per sphere-step)",
+            wall / ss * 1e9,
+            cpu / ss * 1e9
+        );
+        return;
+    }
+    if env("RODFLOW_FRESH", 0) == 1 {
+        // The contact-only driver on the deck at insertion (compare with RODFLOW_SYSTEM=1).
+        let mut s = bench_cases::deck_spheres(bench_cases::DECK_SPHERES);
+        let mut model = bench_cases::deck_contact_model();
+        let g = DVec3::new(0.0, 0.0, -9.81);
+        let (c0, t0) = (cpu_seconds(), std::time::Instant::now());
+        for _ in 0..steps {
+            bench_cases::contact_only_step(&mut model, &mut s, bench_cases::DECK_DT, g);
+        }
+        let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
+        let ss = s.len() as f64 * steps as f64;
+        println!(
+            "contact-only at insertion, {steps} steps: {:.1} ns wall, {:.1} ns CPU per sphere-step",
+            wall / ss * 1e9,
+            cpu / ss * 1e9
+        );
+        return;
+    }
     let (mut s, mut model) = bench_cases::settled_deck_contacts(
         bench_cases::DECK_SPHERES,
         bench_cases::DECK_SETTLE_STEPS,

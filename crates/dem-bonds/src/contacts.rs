@@ -274,7 +274,6 @@ pub struct ContactModel {
     shear: Vec<DVec3>,
     wall_hist: Vec<Vec<FeatureHistory>>,
     rows: Vec<kernel::Row>,
-    row_mat: Vec<u32>,
     sum_f: Vec<DVec3>,
     sum_t: Vec<DVec3>,
     reaction: Vec<Reaction>,
@@ -288,7 +287,6 @@ pub struct ContactModel {
 /// Read-only view of everything a contact evaluation needs (sphere data in slot order).
 struct Ctx<'a> {
     rows: &'a [kernel::Row],
-    mat: &'a [u32],
     coef: &'a [PairCoefficients],
     wall_coef: &'a [PairCoefficients],
     n_mat: usize,
@@ -302,7 +300,6 @@ impl Ctx<'_> {
     fn sphere_data(&self) -> kernel::SphereData<'_> {
         kernel::SphereData {
             rows: self.rows,
-            mat: self.mat,
             coef: self.coef,
             n_mat: self.n_mat,
         }
@@ -323,7 +320,7 @@ impl Ctx<'_> {
     ) {
         let row = &self.rows[s];
         let (x, r, m, v, w) = (row.x, row.r, row.m, row.v, row.w);
-        let coef = &self.wall_coef[self.mat[s] as usize];
+        let coef = &self.wall_coef[row.mat as usize];
         for (&wi, hist) in cands.iter().zip(hists.iter_mut()) {
             let mut acc_f = DVec3::ZERO;
             let mut acc_t = DVec3::ZERO;
@@ -401,6 +398,54 @@ impl Ctx<'_> {
     }
 }
 
+/// Packs the kinematics of the spheres `order[..]` (storage indices) into `rows`.
+fn pack_rows(rows: &mut [kernel::Row], order: &[u32], spheres: &Spheres) {
+    let n = spheres.len();
+    // Equal-length views: one bounds check per gathered sphere.
+    let (x, v, w) = (
+        &spheres.position[..n],
+        &spheres.velocity[..n],
+        &spheres.omega[..n],
+    );
+    let (r, m, mat) = (
+        &spheres.radius[..n],
+        &spheres.mass[..n],
+        &spheres.material[..n],
+    );
+    for (row, &k) in rows.iter_mut().zip(order) {
+        let k = k as usize;
+        if k < n {
+            *row = kernel::Row {
+                x: x[k],
+                v: v[k],
+                w: w[k],
+                r: r[k],
+                m: m[k],
+                mat: mat[k],
+            };
+        }
+    }
+}
+
+/// `force[k] += sum_f[slot_of[k]]` (and the torques) for the given spheres.
+fn add_sums(
+    force: &mut [DVec3],
+    torque: &mut [DVec3],
+    slot_of: &[u32],
+    sum_f: &[DVec3],
+    sum_t: &[DVec3],
+) {
+    let n = sum_f.len().min(sum_t.len());
+    let (sum_f, sum_t) = (&sum_f[..n], &sum_t[..n]);
+    for ((f, t), &s) in force.iter_mut().zip(torque.iter_mut()).zip(slot_of) {
+        let s = s as usize;
+        if s < n {
+            *f += sum_f[s];
+            *t += sum_t[s];
+        }
+    }
+}
+
 /// Splits `s` at the ascending offsets `bounds` (first 0, last `s.len()`).
 fn split_at_bounds<'a, T>(mut s: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
     let mut out = Vec::with_capacity(bounds.len().saturating_sub(1));
@@ -444,7 +489,6 @@ impl ContactModel {
             shear: Vec::new(),
             wall_hist: Vec::new(),
             rows: Vec::new(),
-            row_mat: Vec::new(),
             sum_f: Vec::new(),
             sum_t: Vec::new(),
             reaction: Vec::new(),
@@ -564,40 +608,18 @@ impl ContactModel {
         // Sphere data in slot (cell) order: local accesses in the pair pass.
         let order = self.neighbor.order();
         self.rows.resize(n, kernel::Row::default());
-        self.row_mat.resize(n, 0);
         self.sum_f.resize(n, DVec3::ZERO);
         self.sum_t.resize(n, DVec3::ZERO);
-        let pack = |s: usize, row: &mut kernel::Row, mat: &mut u32| {
-            let k = order[s] as usize;
-            *row = kernel::Row {
-                x: spheres.position[k],
-                v: spheres.velocity[k],
-                w: spheres.omega[k],
-                r: spheres.radius[k],
-                m: spheres.mass[k],
-            };
-            *mat = spheres.material[k];
-        };
         if parallel {
             self.rows
-                .par_iter_mut()
-                .zip(self.row_mat.par_iter_mut())
-                .enumerate()
-                .with_min_len(1024)
-                .for_each(|(s, (row, mat))| pack(s, row, mat));
+                .par_chunks_mut(1024)
+                .zip(order.par_chunks(1024))
+                .for_each(|(rows, ord)| pack_rows(rows, ord, spheres));
         } else {
-            for (s, (row, mat)) in self
-                .rows
-                .iter_mut()
-                .zip(self.row_mat.iter_mut())
-                .enumerate()
-            {
-                pack(s, row, mat);
-            }
+            pack_rows(&mut self.rows, order, spheres);
         }
         let ctx = Ctx {
             rows: &self.rows,
-            mat: &self.row_mat,
             coef: &self.pair_coef,
             wall_coef: &self.wall_coef,
             n_mat: self.materials.len(),
@@ -632,23 +654,15 @@ impl ContactModel {
         };
         // Add the per-sphere contact sums (formed from zero in slot order) to the caller's.
         let slot_of = self.neighbor.slot_of();
-        let (sum_f, sum_t) = (&self.sum_f, &self.sum_t);
-        let add = |k: usize, f: &mut DVec3, t: &mut DVec3| {
-            let s = slot_of[k] as usize;
-            *f += sum_f[s];
-            *t += sum_t[s];
-        };
+        let (sum_f, sum_t) = (&self.sum_f[..], &self.sum_t[..]);
         if parallel {
             force
-                .par_iter_mut()
-                .zip(torque.par_iter_mut())
-                .enumerate()
-                .with_min_len(1024)
-                .for_each(|(k, (f, t))| add(k, f, t));
+                .par_chunks_mut(1024)
+                .zip(torque.par_chunks_mut(1024))
+                .zip(slot_of.par_chunks(1024))
+                .for_each(|((f, t), so)| add_sums(f, t, so, sum_f, sum_t));
         } else {
-            for (k, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
-                add(k, f, t);
-            }
+            add_sums(force, torque, slot_of, sum_f, sum_t);
         }
         stats.rebuilt = rebuilt;
         stats

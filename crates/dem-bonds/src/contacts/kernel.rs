@@ -3,12 +3,15 @@
 //! lane arrays that the compiler maps onto SIMD registers.
 //!
 //! Every lane performs **the same IEEE operations in the same order** as the scalar reference
-//! (branches become per-lane selects of values computed by the same expressions), so each
-//! contact's force, torques and history are **bitwise identical** to
-//! `contact_force(&coef, &ContactKinematics::sphere_sphere(..).unwrap(), &mut h, dt)`; the
-//! property test `kernel_matches_contact_force_bitwise` (tests/contacts_kernel.rs) pins this,
-//! so a change of the contact law in contact-hertz cannot silently diverge from this copy.
-//! Only the instruction count differs (no per-contact struct marshalling, SIMD lanes).
+//! (branches become per-lane selects of values computed by the same expressions, or branches
+//! on "any/all lanes"), so each contact's force, torques and history are **bitwise identical**
+//! to `contact_force(&coef, &ContactKinematics::sphere_sphere(..).unwrap(), &mut h, dt)`,
+//! except that a zero may carry the other sign (β = 0 gives γ = −0 here, +0 there; zeros of
+//! either sign compare equal and never change a non-zero result). The property test
+//! `kernel_matches_contact_force_bitwise` (tests/contacts_kernel.rs) pins this, so a change of
+//! the contact law in contact-hertz cannot silently diverge from this copy. Only the
+//! instruction count differs (no per-contact struct marshalling, SIMD lanes: 2 with SSE2, 4
+//! when the build enables AVX2, e.g. `-C target-cpu=native`).
 
 use contact_hertz::PairCoefficients;
 use glam::DVec3;
@@ -16,7 +19,7 @@ use std::array::from_fn;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// Contacts evaluated together.
-pub(crate) const LANES: usize = 2;
+pub(crate) const LANES: usize = if cfg!(target_feature = "avx2") { 4 } else { 2 };
 
 /// `√(5/6)` exactly as contact-hertz's damping prefactor.
 const SQRT_FIVE_SIXTHS: f64 = 0.912_870_929_175_276_9;
@@ -51,10 +54,6 @@ impl F {
         M(from_fn(|l| self.0[l] > o.0[l]))
     }
     #[inline(always)]
-    fn ne(self, o: F) -> M {
-        M(from_fn(|l| self.0[l] != o.0[l]))
-    }
-    #[inline(always)]
     fn select(m: M, a: F, b: F) -> F {
         F(from_fn(|l| if m.0[l] { a.0[l] } else { b.0[l] }))
     }
@@ -64,6 +63,14 @@ impl M {
     #[inline(always)]
     fn and(self, o: M) -> M {
         M(from_fn(|l| self.0[l] && o.0[l]))
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.0.iter().any(|&b| b)
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        self.0.iter().all(|&b| b)
     }
 }
 
@@ -188,14 +195,14 @@ pub(crate) struct Row {
     pub r: f64,
     /// Mass.
     pub m: f64,
+    /// Material index.
+    pub mat: u32,
 }
 
 /// Per-sphere inputs of the kernel, indexed by slot.
 pub(crate) struct SphereData<'a> {
     /// Packed kinematics.
     pub rows: &'a [Row],
-    /// Material indices.
-    pub mat: &'a [u32],
     /// Pair coefficients, `coef[mat_a * n_mat + mat_b]`.
     pub coef: &'a [PairCoefficients],
     /// Number of materials.
@@ -246,7 +253,7 @@ pub(crate) fn pair_batch(
         let ib: [usize; LANES] = e.map(|e| e.t as usize);
         let hk: [usize; LANES] = e.map(|e| e.h as usize);
         let coefs: [&PairCoefficients; LANES] =
-            from_fn(|l| &s.coef[s.mat[ia[l]] as usize * s.n_mat + s.mat[ib[l]] as usize]);
+            from_fn(|l| &s.coef[s.rows[ia[l]].mat as usize * s.n_mat + s.rows[ib[l]].mat as usize]);
         let cf = |f: fn(&PairCoefficients) -> f64| F(from_fn(|l| f(coefs[l])));
         let (e_star, g_star, beta) = (cf(|c| c.e_star), cf(|c| c.g_star), cf(|c| c.beta));
         let (friction, rolling) = (cf(|c| c.friction), cf(|c| c.rolling_friction));
@@ -280,17 +287,17 @@ pub(crate) fn pair_batch(
 
         // contact_force.
         let zero = F::splat(0.0);
-        let valid = overlap.gt(zero); // false for δ ≤ 0 and NaN
         let delta = overlap;
         let sqrtval = (r_eff * delta).sqrt();
         let sn = F::splat(2.0) * e_star * sqrtval;
         let st = F::splat(8.0) * g_star * sqrtval;
         let kn = F::splat(2.0 / 3.0) * sn;
         let kt = st;
+        // contact_force uses γ = 0 for β = 0; here c = −2√(5/6)·0 = −0 gives γ = −0, which
+        // changes at most the sign of a zero result (F_n = k_n δ − γ v_n with k_n δ > 0).
         let c = F::splat(-2.0 * SQRT_FIVE_SIXTHS) * beta;
-        let damped = beta.ne(zero);
-        let gamman = F::select(damped, c * (sn * m_eff).sqrt(), zero);
-        let gammat = F::select(damped, c * (st * m_eff).sqrt(), zero);
+        let gamman = c * (sn * m_eff).sqrt();
+        let gammat = c * (st * m_eff).sqrt();
         let vn = v_rel.dot(n);
         let fn_elastic = kn * delta;
         let fn_total = fn_elastic - gamman * vn;
@@ -301,32 +308,49 @@ pub(crate) fn pair_batch(
         let ft0 = sh.scale(-kt);
         let ft_friction = friction * fn_total.abs();
         let shr2 = sh.dot(sh);
+        // Sliding implies |shear|² > 0 (k_t²|s|² > (μF_n)² ≥ 0), so contact_force's
+        // `shr2 == 0` sub-case never applies to a sliding lane.
         let sliding = (kt * kt * shr2).gt(ft_friction * ft_friction);
-        let nonzero = shr2.ne(zero);
-        let ratio = ft_friction / (kt * shr2.sqrt());
-        let rescale = sliding.and(nonzero);
         let ft_damped = ft0.sub(vtr.scale(gammat));
-        let ft_slide = V::select(nonzero, ft0.scale(ratio), V::zero());
-        let ft = V::select(sliding, ft_slide, ft_damped);
-        let sh = V::select(rescale, sh.scale(ratio), sh);
+        let (ft, sh) = if sliding.any() {
+            let ratio = ft_friction / (kt * shr2.sqrt());
+            (
+                V::select(sliding, ft0.scale(ratio), ft_damped),
+                V::select(sliding, sh.scale(ratio), sh),
+            )
+        } else {
+            (ft_damped, sh)
+        };
         let tor = n.cross(ft);
-        let torque_i = tor.scale(-lever_i);
-        let torque_j = tor.scale(-lever_j);
+        let mut torque_i = tor.scale(-lever_i);
+        let mut torque_j = tor.scale(-lever_j);
         let wr = w_i.sub(w_j);
         let wr2 = wr.dot(wr);
         let rolls = rolling.gt(zero).and(wr2.gt(zero));
-        let mut mr = wr.scale(rolling * fn_elastic * r_eff / wr2.sqrt());
-        mr = mr.sub(n.scale(mr.dot(n)));
-        let torque_i = V::select(rolls, torque_i.sub(mr), torque_i);
-        let torque_j = V::select(rolls, torque_j.add(mr), torque_j);
-        let force = n.scale(fn_total).add(ft);
+        if rolls.any() {
+            let mut mr = wr.scale(rolling * fn_elastic * r_eff / wr2.sqrt());
+            mr = mr.sub(n.scale(mr.dot(n)));
+            if rolls.all() {
+                torque_i = torque_i.sub(mr);
+                torque_j = torque_j.add(mr);
+            } else {
+                torque_i = V::select(rolls, torque_i.sub(mr), torque_i);
+                torque_j = V::select(rolls, torque_j.add(mr), torque_j);
+            }
+        }
+        let mut force = n.scale(fn_total).add(ft);
+        let mut ratio = delta / r_i.min(r_j);
 
         // δ ≤ 0 (possible only through rounding): contact_force's zero force, cleared history.
-        let force = V::select(valid, force, V::zero());
-        let torque_i = V::select(valid, torque_i, V::zero());
-        let torque_j = V::select(valid, torque_j, V::zero());
-        let sh = V::select(valid, sh, V::zero());
-        let ratio = F::select(valid, delta / r_i.min(r_j), zero);
+        let valid = overlap.gt(zero); // false for δ ≤ 0 and NaN
+        let mut sh = sh;
+        if !valid.all() {
+            force = V::select(valid, force, V::zero());
+            torque_i = V::select(valid, torque_i, V::zero());
+            torque_j = V::select(valid, torque_j, V::zero());
+            sh = V::select(valid, sh, V::zero());
+            ratio = F::select(valid, ratio, zero);
+        }
 
         let lanes = (count - k0).min(LANES);
         for l in 0..lanes {
