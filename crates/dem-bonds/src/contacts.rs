@@ -212,8 +212,9 @@ struct ActiveBuf {
 
 impl ActiveBuf {
     /// Collects the touching pairs of slots `s0..s1` (sphere_sphere's condition
-    /// `0 < |x_s − x_t|² < (r_s + r_t)²`) and zeroes the histories of the others. `p_base` is
-    /// the index of the first pair of `shear`.
+    /// `0 < |x_s − x_t|² < (r_s + r_t)²`) with their histories, and zeroes the histories of all
+    /// the slots' pairs (the kernel writes the touching ones back). `p_base` is the index of
+    /// the first pair of `shear`.
     fn collect(
         &mut self,
         rows: &[kernel::Row],
@@ -237,26 +238,28 @@ impl ActiveBuf {
             }
             let s = (s0 + ds) as u32;
             let (xa, ra) = (rows[s as usize].x, rows[s as usize].r);
-            let hs = &mut shear[p0..p1];
-            for (i, (&t, h)) in pj[p0..p1].iter().zip(hs.iter_mut()).enumerate() {
+            for (i, (&t, h)) in pj[p0..p1].iter().zip(&shear[p0..p1]).enumerate() {
                 let row = &rows[t as usize];
                 let d = xa - row.x;
                 let rsum = ra + row.r;
                 let dist2 = d.length_squared();
                 let hit = dist2 < rsum * rsum && dist2 > 0.0;
+                // Written for every candidate, kept only for touching ones (branch-free: hits
+                // are random and a branch would mispredict about half the time).
                 if let Some(e) = act.get_mut(w) {
                     *e = kernel::Active {
                         s,
                         t,
                         h: (q0 - p_base + p0 + i) as u32,
+                        hist: *h,
                     };
                 }
                 w += usize::from(hit);
-                if !hit {
-                    *h = DVec3::ZERO;
-                }
             }
         }
+        // Non-touching pairs lose their history (LIGGGHTS); touching ones carry theirs in
+        // `act` and get the updated one back from the kernel.
+        shear.fill(DVec3::ZERO);
         act.truncate(w);
         self.out.resize(w, kernel::PairOut::default());
     }
@@ -272,6 +275,8 @@ pub struct ContactModel {
     wall_coef: Vec<PairCoefficients>,
     neighbor: NeighborList,
     shear: Vec<DVec3>,
+    pair_const: Vec<kernel::PairConst>,
+    slot_mass: Vec<f64>,
     wall_hist: Vec<Vec<FeatureHistory>>,
     rows: Vec<kernel::Row>,
     sum_f: Vec<DVec3>,
@@ -287,6 +292,7 @@ pub struct ContactModel {
 /// Read-only view of everything a contact evaluation needs (sphere data in slot order).
 struct Ctx<'a> {
     rows: &'a [kernel::Row],
+    pair_const: &'a [kernel::PairConst],
     coef: &'a [PairCoefficients],
     wall_coef: &'a [PairCoefficients],
     n_mat: usize,
@@ -398,8 +404,9 @@ impl Ctx<'_> {
     }
 }
 
-/// Packs the kinematics of the spheres `order[..]` (storage indices) into `rows`.
-fn pack_rows(rows: &mut [kernel::Row], order: &[u32], spheres: &Spheres) {
+/// Packs the kinematics of the spheres `order[..]` (storage indices) into `rows`; returns true
+/// when a mass differs from `mass0` (the masses at the last pair-constant update, by slot).
+fn pack_rows(rows: &mut [kernel::Row], order: &[u32], mass0: &[f64], spheres: &Spheres) -> bool {
     let n = spheres.len();
     // Equal-length views: one bounds check per gathered sphere.
     let (x, v, w) = (
@@ -412,7 +419,8 @@ fn pack_rows(rows: &mut [kernel::Row], order: &[u32], spheres: &Spheres) {
         &spheres.mass[..n],
         &spheres.material[..n],
     );
-    for (row, &k) in rows.iter_mut().zip(order) {
+    let mut changed = false;
+    for ((row, &k), &m0) in rows.iter_mut().zip(order).zip(mass0) {
         let k = k as usize;
         if k < n {
             *row = kernel::Row {
@@ -423,8 +431,10 @@ fn pack_rows(rows: &mut [kernel::Row], order: &[u32], spheres: &Spheres) {
                 m: m[k],
                 mat: mat[k],
             };
+            changed |= m[k].to_bits() != m0.to_bits();
         }
     }
+    changed
 }
 
 /// `force[k] += sum_f[slot_of[k]]` (and the torques) for the given spheres.
@@ -487,6 +497,8 @@ impl ContactModel {
             wall_coef,
             neighbor: NeighborList::new(skin),
             shear: Vec::new(),
+            pair_const: Vec::new(),
+            slot_mass: Vec::new(),
             wall_hist: Vec::new(),
             rows: Vec::new(),
             sum_f: Vec::new(),
@@ -610,16 +622,23 @@ impl ContactModel {
         self.rows.resize(n, kernel::Row::default());
         self.sum_f.resize(n, DVec3::ZERO);
         self.sum_t.resize(n, DVec3::ZERO);
-        if parallel {
+        let mass_changed = if parallel {
             self.rows
                 .par_chunks_mut(1024)
                 .zip(order.par_chunks(1024))
-                .for_each(|(rows, ord)| pack_rows(rows, ord, spheres));
+                .zip(self.slot_mass.par_chunks(1024))
+                .map(|((rows, ord), m0)| pack_rows(rows, ord, m0, spheres))
+                .reduce(|| false, |a, b| a | b)
         } else {
-            pack_rows(&mut self.rows, order, spheres);
+            pack_rows(&mut self.rows, order, &self.slot_mass, spheres)
+        };
+        if mass_changed {
+            // A mass changed without a rebuild: refresh m* of every pair.
+            self.update_pair_constants();
         }
         let ctx = Ctx {
             rows: &self.rows,
+            pair_const: &self.pair_const,
             coef: &self.pair_coef,
             wall_coef: &self.wall_coef,
             n_mat: self.materials.len(),
@@ -688,7 +707,8 @@ impl ContactModel {
         while s0 < n {
             let s1 = (s0 + CHUNK_SLOTS).min(n);
             buf.collect(ctx.rows, nl, s0, s1, 0, shear);
-            let ratio = kernel::pair_batch(&sd, ctx.dt, &buf.act, shear, &mut buf.out);
+            let ratio =
+                kernel::pair_batch(&sd, ctx.pair_const, ctx.dt, &buf.act, shear, &mut buf.out);
             stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
             stats.pair_contacts += buf.act.len();
             // Reactions at once; each first member's own sum after its group (all of its
@@ -774,6 +794,7 @@ impl ContactModel {
         let pair_bounds: Vec<usize> = slot_bounds.iter().map(|&s| ps[s] as usize).collect();
         let own_blocks = split_at_bounds(&mut own[..n], &slot_bounds);
         let shear_blocks = split_at_bounds(&mut shear[..n_pairs], &pair_bounds);
+        let pair_const = ctx.pair_const;
         let reaction_blocks = split_at_bounds(&mut reaction[..n_pairs], &pair_bounds);
         let on_blocks = split_at_bounds(&mut reaction_on[..n_pairs], &pair_bounds);
         let sd = ctx.sphere_data();
@@ -794,7 +815,14 @@ impl ContactModel {
                 while s0 < bs1 {
                     let s1 = (s0 + CHUNK_SLOTS).min(bs1);
                     buf.collect(ctx.rows, nl, s0, s1, p_base, shear_b);
-                    let ratio = kernel::pair_batch(&sd, ctx.dt, &buf.act, shear_b, &mut buf.out);
+                    let ratio = kernel::pair_batch(
+                        &sd,
+                        &pair_const[p_base..],
+                        ctx.dt,
+                        &buf.act,
+                        shear_b,
+                        &mut buf.out,
+                    );
                     stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
                     stats.pair_contacts += buf.act.len();
                     let len = buf.act.len();
@@ -983,6 +1011,9 @@ impl ContactModel {
                 }
             }
         }
+        self.slot_mass.clear();
+        self.slot_mass.resize(n, f64::NAN);
+        self.update_pair_constants_from(spheres);
         // Pairs: per-owner CSR of carried histories, then one scan per new pair.
         let n_pairs = self.neighbor.pair_count();
         self.shear.clear();
@@ -1034,6 +1065,48 @@ impl ContactModel {
                         self.wall_hist[c] = std::mem::take(&mut wall_carry[i].2);
                     }
                 }
+            }
+        }
+    }
+
+    /// Recomputes the per-pair constants from the packed rows (after a mass change).
+    fn update_pair_constants(&mut self) {
+        let rows = &self.rows;
+        for (s, m) in self.slot_mass.iter_mut().enumerate() {
+            *m = rows[s].m;
+        }
+        let ps = self.neighbor.pair_start();
+        let pj = self.neighbor.pair_second_slot();
+        self.pair_const.clear();
+        for (s, w) in ps.windows(2).enumerate() {
+            let a = &rows[s];
+            for &t in &pj[w[0] as usize..w[1] as usize] {
+                let b = &rows[t as usize];
+                self.pair_const
+                    .push(kernel::PairConst::new(a.r, b.r, a.m, b.m));
+            }
+        }
+    }
+
+    /// Computes the per-pair constants of the freshly built list from the sphere storage.
+    fn update_pair_constants_from(&mut self, spheres: &Spheres) {
+        let order = self.neighbor.order();
+        for (s, m) in self.slot_mass.iter_mut().enumerate() {
+            *m = spheres.mass[order[s] as usize];
+        }
+        let ps = self.neighbor.pair_start();
+        let pj = self.neighbor.pair_second_slot();
+        self.pair_const.clear();
+        for (s, w) in ps.windows(2).enumerate() {
+            let a = order[s] as usize;
+            for &t in &pj[w[0] as usize..w[1] as usize] {
+                let b = order[t as usize] as usize;
+                self.pair_const.push(kernel::PairConst::new(
+                    spheres.radius[a],
+                    spheres.radius[b],
+                    spheres.mass[a],
+                    spheres.mass[b],
+                ));
             }
         }
     }

@@ -175,3 +175,66 @@ fn kernel_cases_cover_all_branches() {
         "branch coverage too thin: sliding {sliding}, sticking {sticking}, β=0 {elastic}, no CDT {no_roll}"
     );
 }
+
+/// The per-pair constants (R*, m*) cached at a rebuild follow a mass change without a rebuild:
+/// the force after the change equals contact_force with the new masses.
+#[test]
+fn mass_change_between_rebuilds_is_seen() {
+    let mat = deck_material();
+    let coef = PairCoefficients::new(&mat, &mat);
+    let r = 1e-3;
+    let mut s = Spheres::default();
+    push(
+        &mut s,
+        1,
+        0,
+        r,
+        2500.0,
+        DVec3::ZERO,
+        DVec3::new(0.2, 0.0, 0.0),
+        DVec3::ZERO,
+    );
+    push(
+        &mut s,
+        2,
+        0,
+        r,
+        2500.0,
+        DVec3::new(1.99 * r, 0.0, 0.0),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    let mut model = ContactModel::new(vec![mat], Geometry::default(), mat, 1e-4);
+    let (mut f, mut t) = (vec![DVec3::ZERO; 2], vec![DVec3::ZERO; 2]);
+    model.accumulate(&s, 0.0, &mut f, &mut t);
+    s.mass[1] *= 3.0;
+    f.fill(DVec3::ZERO);
+    t.fill(DVec3::ZERO);
+    let st = model.accumulate(&s, 0.0, &mut f, &mut t);
+    assert!(
+        !st.rebuilt,
+        "a mass change must not need a neighbour rebuild"
+    );
+    let (i, j) = model.neighbor().pairs()[0];
+    let (i, j) = (i as usize, j as usize);
+    let kin = ContactKinematics::sphere_sphere(
+        s.position[i],
+        s.position[j],
+        s.radius[i],
+        s.radius[j],
+        s.mass[i],
+        s.mass[j],
+        s.velocity[i],
+        s.velocity[j],
+        s.omega[i],
+        s.omega[j],
+    )
+    .expect("contact");
+    let cf = contact_force(&coef, &kin, &mut TangentialHistory::default(), 0.0);
+    assert!(
+        same(f[i], cf.force_i),
+        "force {:?} vs {:?} (m* not refreshed?)",
+        f[i],
+        cf.force_i
+    );
+}

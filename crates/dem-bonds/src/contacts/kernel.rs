@@ -46,10 +46,6 @@ impl F {
         F(self.0.map(f64::abs))
     }
     #[inline(always)]
-    fn min(self, o: F) -> F {
-        F(from_fn(|l| self.0[l].min(o.0[l])))
-    }
-    #[inline(always)]
     fn gt(self, o: F) -> M {
         M(from_fn(|l| self.0[l] > o.0[l]))
     }
@@ -209,8 +205,32 @@ pub(crate) struct SphereData<'a> {
     pub n_mat: usize,
 }
 
-/// One touching pair: first and second slot, and the index of its history.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// Per-pair constants of the current neighbour list (exactly as `sphere_sphere` forms them),
+/// computed at each rebuild instead of two divisions per contact and step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct PairConst {
+    /// Effective radius `R* = r_i r_j / (r_i + r_j)`.
+    pub r_eff: f64,
+    /// Effective mass `m* = m_i m_j / (m_i + m_j)`.
+    pub m_eff: f64,
+    /// `1 / min(r_i, r_j)` (for the overlap statistic).
+    pub inv_r_min: f64,
+}
+
+impl PairConst {
+    /// The constants of a pair (first member i, second j).
+    pub fn new(r_i: f64, r_j: f64, m_i: f64, m_j: f64) -> Self {
+        let rsum = r_i + r_j;
+        Self {
+            r_eff: r_i * r_j / rsum,
+            m_eff: m_i * m_j / (m_i + m_j),
+            inv_r_min: 1.0 / r_i.min(r_j),
+        }
+    }
+}
+
+/// One touching pair: first and second slot, its history and where to write it back.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(crate) struct Active {
     /// Slot of the first member.
     pub s: u32,
@@ -218,6 +238,8 @@ pub(crate) struct Active {
     pub t: u32,
     /// Index of the pair's tangential history.
     pub h: u32,
+    /// The history before this step.
+    pub hist: DVec3,
 }
 
 /// Outputs of one evaluated contact (as [`contact_hertz::ContactForce`]'s fields).
@@ -233,9 +255,10 @@ pub(crate) struct PairOut {
 
 /// Evaluates the contacts `act[k]` (first, second slot; the caller has checked
 /// `0 < |x_s − x_t|² < (r_s + r_t)²`, sphere_sphere's condition) with tangential histories
-/// `shear[act[k].h]` (updated), writing `out[k]`. Returns the largest `overlap / min(r_s, r_t)`.
+/// `act[k].hist`, writing the updated history to `shear[act[k].h]` and the force to `out[k]`. Returns the largest `overlap / min(r_s, r_t)`.
 pub(crate) fn pair_batch(
     s: &SphereData<'_>,
+    pc: &[PairConst],
     dt: f64,
     act: &[Active],
     shear: &mut [DVec3],
@@ -261,15 +284,13 @@ pub(crate) fn pair_batch(
         let rj: [&Row; LANES] = ib.map(|k| &s.rows[k]);
         let r_i = F(ri.map(|q| q.r));
         let r_j = F(rj.map(|q| q.r));
-        let m_i = F(ri.map(|q| q.m));
-        let m_j = F(rj.map(|q| q.m));
         let x_i = V::from_vecs(&ri.map(|q| q.x));
         let x_j = V::from_vecs(&rj.map(|q| q.x));
         let v_i = V::from_vecs(&ri.map(|q| q.v));
         let v_j = V::from_vecs(&rj.map(|q| q.v));
         let w_i = V::from_vecs(&ri.map(|q| q.w));
         let w_j = V::from_vecs(&rj.map(|q| q.w));
-        let hist = V::from_vecs(&hk.map(|k| shear[k]));
+        let hist = V::from_vecs(&e.map(|e| e.hist));
 
         // ContactKinematics::sphere_sphere.
         let d = x_i.sub(x_j);
@@ -278,8 +299,10 @@ pub(crate) fn pair_batch(
         let dist = dist2.sqrt();
         let overlap = rsum - dist;
         let n = d.div(dist);
-        let r_eff = r_i * r_j / rsum;
-        let m_eff = m_i * m_j / (m_i + m_j);
+        let consts: [&PairConst; LANES] = hk.map(|h| &pc[h]);
+        let r_eff = F(consts.map(|c| c.r_eff));
+        let m_eff = F(consts.map(|c| c.m_eff));
+        let inv_r_min = F(consts.map(|c| c.inv_r_min));
         let v_rel = v_i.sub(v_j);
         let half = F::splat(0.5);
         let lever_i = r_i - half * overlap;
@@ -339,7 +362,7 @@ pub(crate) fn pair_batch(
             }
         }
         let mut force = n.scale(fn_total).add(ft);
-        let mut ratio = delta / r_i.min(r_j);
+        let mut ratio = delta * inv_r_min;
 
         // δ ≤ 0 (possible only through rounding): contact_force's zero force, cleared history.
         let valid = overlap.gt(zero); // false for δ ≤ 0 and NaN

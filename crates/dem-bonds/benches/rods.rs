@@ -1,0 +1,47 @@
+//! 1000 rods × 20 bonded spheres (r = 1.5 mm, soft rods E_b = 5 MPa) settling as a log pile in
+//! an open box under gravity, with contacts: sphere-steps per second on rayon pools of 1 and 2
+//! threads (DESIGN §6). Measured after `WARMUP` steps, when the layers are in contact.
+
+use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+#[allow(unused_imports)]
+use dem_bonds::{contacts, error, material, neighbor, rod, spheres, system};
+
+#[allow(dead_code)]
+#[path = "../src/bench_cases.rs"]
+mod bench_cases;
+
+const STEPS: u64 = 50;
+const WARMUP: u64 = 2000;
+
+fn rods(c: &mut Criterion) {
+    let t0 = std::time::Instant::now();
+    let mut sys = bench_cases::rods_system(1000, 20).expect("rods");
+    sys.advance(WARMUP).expect("warm-up");
+    let st = sys.contact_stats().unwrap_or_default();
+    eprintln!(
+        "rods: {} spheres, {} bonds, after {WARMUP} steps ({:.1} s): {} pair + {} wall contacts",
+        sys.spheres().len(),
+        sys.bonds().len(),
+        t0.elapsed().as_secs_f64(),
+        st.pair_contacts,
+        st.wall_contacts
+    );
+    let n = sys.spheres().len() as u64;
+    let mut grp = c.benchmark_group("rods");
+    grp.sample_size(20);
+    grp.throughput(Throughput::Elements(n * STEPS));
+    for threads in [1usize, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+        grp.bench_function(BenchmarkId::new("threads", threads), |b| {
+            b.iter_batched_ref(
+                || sys.clone(),
+                |s| pool.install(|| s.advance(STEPS).expect("step")),
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    grp.finish();
+}
+
+criterion_group!(benches, rods);
+criterion_main!(benches);
