@@ -31,7 +31,10 @@ fn rods(c: &mut Criterion) {
     grp.sample_size(20);
     grp.throughput(Throughput::Elements(n * STEPS));
     for threads in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
         grp.bench_function(BenchmarkId::new("threads", threads), |b| {
             b.iter_batched_ref(
                 || sys.clone(),

@@ -3,6 +3,19 @@
 //! friction, all from [`contact_hertz::contact_force`] (LIGGGHTS 3.8 conventions, see that
 //! crate's docs), over the candidates of a [`NeighborList`].
 //!
+//! # One evaluation ([`ContactModel::accumulate`])
+//!
+//! 1. Rebuild the [`NeighborList`] if any sphere moved more than skin/2 (or the sphere set, an
+//!    id or a radius changed), carrying the histories over.
+//! 2. Pack the kinematics of every sphere in the list's *slot* (cell, then id) order into one
+//!    row per sphere, so the pair pass reads neighbouring memory.
+//! 3. Pair pass, in chunks of slots: collect the touching candidates (branch-free), evaluate
+//!    them in the batched kernel (`contacts/kernel.rs`: `sphere_sphere` + `contact_force`
+//!    operation for operation, bitwise equal up to the sign of zero, SIMD lanes), scatter.
+//! 4. Wall pass over each sphere's candidate walls (`Shape::for_each_contact` +
+//!    `ContactKinematics::sphere_wall` + `contact_force`).
+//! 5. Add each sphere's contact sum to the caller's `force` / `torque`.
+//!
 //! # History
 //!
 //! Each candidate pair carries its tangential history (the stored shear displacement), oriented
@@ -10,26 +23,26 @@
 //! (LIGGGHTS: history is erased when a contact opens). Each sphere–wall candidate carries one
 //! history per touching wall feature. When the neighbour list is rebuilt, histories move to the
 //! new list by matching the unordered storage-index pair (a per-sphere CSR walk, no hashing), with
-//! the sign flipped when the pair's orientation changed; wall histories move by a sorted merge on
-//! `(sphere, wall)`. [`ContactModel::export_state`] / [`ContactModel::import_state`] write and
-//! read the complete state keyed by stable ids (pairs by `(lo id, hi id)` with the shear oriented
-//! from `lo` to `hi`; walls by `(sphere id, wall index, feature id)`), together with the
-//! neighbour list's build-time reference positions, so that a restarted run rebuilds the same
-//! list and continues bitwise identically.
+//! the sign flipped when the pair's orientation changed; wall histories move by `(sphere, wall)`
+//! key. [`ContactModel::export_state`] / [`ContactModel::import_state`] write and read the
+//! complete state keyed by stable ids (pairs by `(lo id, hi id)` with the shear oriented from
+//! `lo` to `hi`; walls by `(sphere id, wall index, feature id)`), together with the neighbour
+//! list's build-time reference positions, so that a restarted run rebuilds the same list and
+//! continues bitwise identically.
 //!
 //! # Determinism and parallelism
 //!
-//! The force on sphere `k` is accumulated in a fixed order that depends only on the neighbour
-//! list (itself a function of the build-time state): first the caller's value, then the
-//! reactions of the pairs in which `k` is the second member (ascending pair index), then the sum
-//! of `k`'s own pairs (as first member; summed from zero), then the sum over `k`'s candidate
-//! walls (each wall summed from zero over its features). With one thread this is done in a
-//! single fused pass (pairs in slot order scatter directly: a pair's second member always sits
-//! at a later slot, so its reactions arrive before its own block is added); with more threads
-//! pair forces are computed in parallel into a per-pair buffer and gathered per sphere in the
-//! same order. The results are therefore **bitwise identical for any number of threads**.
-//! A neighbour-list rebuild reorders the sums (the cell order changes), so runs that rebuild at
-//! different steps agree only to rounding.
+//! Each sphere's contact sum is formed from zero in a fixed order that depends only on the
+//! neighbour list (itself a function of the build-time state and the ids, not of the storage
+//! order or the thread count): the reactions of the pairs in which it is the second member
+//! (ascending pair index), then the sum of its own pairs (as first member; summed from zero),
+//! then each candidate wall's sum (summed from zero over its features); the total is then added
+//! to the caller's value. With one thread the pair pass scatters directly (a pair's second member
+//! always sits at a later slot, so its reactions arrive before its own sum is added); with more
+//! threads pair forces are computed in parallel into per-pair reactions and per-slot sums that a
+//! second parallel pass gathers in the same order. The results are therefore **bitwise identical
+//! for any number of threads and any storage order**. A neighbour-list rebuild reorders the sums
+//! (the cell order changes), so runs that rebuild at different steps agree only to rounding.
 
 // CSR walks index several parallel arrays by the same position.
 #![allow(clippy::needless_range_loop)]
@@ -217,7 +230,7 @@ impl ActiveBuf {
     /// the first pair of `shear`.
     fn collect(
         &mut self,
-        rows: &[kernel::Row],
+        rows: &[kernel::Sphere4],
         nl: &NeighborList,
         s0: usize,
         s1: usize,
@@ -266,6 +279,46 @@ impl ActiveBuf {
 }
 
 /// Hertz–Mindlin–CDT contact forces over a Verlet neighbour list, with history (seed eq 9).
+///
+/// ```
+/// use contact_hertz::Material;
+/// use dem_bonds::contacts::ContactModel;
+/// use dem_bonds::spheres::{NewSphere, Spheres};
+/// use geometry::{Geometry, Shape, Wall};
+/// use glam::DVec3;
+///
+/// let mat = Material {
+///     youngs_modulus: 5e6,
+///     poisson_ratio: 0.45,
+///     restitution: 0.3,
+///     friction: 0.5,
+///     rolling_friction: 0.1,
+/// };
+/// let floor = Geometry {
+///     walls: vec![Wall::new("floor", Shape::Plane { point: DVec3::ZERO, normal: DVec3::Z })],
+/// };
+/// let mut model = ContactModel::try_new(vec![mat], floor, mat, 1e-4).unwrap();
+/// let mut spheres = Spheres::default();
+/// for (id, z) in [(1, 0.99e-3), (2, 2.97e-3)] {
+///     // Two spheres of radius 1 mm stacked on the floor, slightly overlapping.
+///     spheres.push(NewSphere {
+///         id,
+///         rod: u32::MAX,
+///         material: 0,
+///         radius: 1e-3,
+///         density: 2500.0,
+///         position: DVec3::new(0.0, 0.0, z),
+///         velocity: DVec3::ZERO,
+///         omega: DVec3::ZERO,
+///         fixity: Default::default(),
+///     });
+/// }
+/// model.check_spheres(&spheres).unwrap();
+/// let (mut f, mut t) = (vec![DVec3::ZERO; 2], vec![DVec3::ZERO; 2]);
+/// let stats = model.accumulate(&spheres, 1e-6, &mut f, &mut t);
+/// assert_eq!((stats.pair_contacts, stats.wall_contacts), (1, 1));
+/// assert!(f[1].z > 0.0); // the upper sphere is pushed up by the lower one
+/// ```
 #[derive(Debug, Clone)]
 pub struct ContactModel {
     materials: Vec<Material>,
@@ -279,6 +332,7 @@ pub struct ContactModel {
     slot_mass: Vec<f64>,
     wall_hist: Vec<Vec<FeatureHistory>>,
     rows: Vec<kernel::Row>,
+    xr: Vec<kernel::Sphere4>,
     sum_f: Vec<DVec3>,
     sum_t: Vec<DVec3>,
     reaction: Vec<Reaction>,
@@ -292,6 +346,7 @@ pub struct ContactModel {
 /// Read-only view of everything a contact evaluation needs (sphere data in slot order).
 struct Ctx<'a> {
     rows: &'a [kernel::Row],
+    xr: &'a [kernel::Sphere4],
     pair_const: &'a [kernel::PairConst],
     coef: &'a [PairCoefficients],
     wall_coef: &'a [PairCoefficients],
@@ -406,7 +461,13 @@ impl Ctx<'_> {
 
 /// Packs the kinematics of the spheres `order[..]` (storage indices) into `rows`; returns true
 /// when a mass differs from `mass0` (the masses at the last pair-constant update, by slot).
-fn pack_rows(rows: &mut [kernel::Row], order: &[u32], mass0: &[f64], spheres: &Spheres) -> bool {
+fn pack_rows(
+    rows: &mut [kernel::Row],
+    xr: &mut [kernel::Sphere4],
+    order: &[u32],
+    mass0: &[f64],
+    spheres: &Spheres,
+) -> bool {
     let n = spheres.len();
     // Equal-length views: one bounds check per gathered sphere.
     let (x, v, w) = (
@@ -420,9 +481,10 @@ fn pack_rows(rows: &mut [kernel::Row], order: &[u32], mass0: &[f64], spheres: &S
         &spheres.material[..n],
     );
     let mut changed = false;
-    for ((row, &k), &m0) in rows.iter_mut().zip(order).zip(mass0) {
+    for (((row, xr), &k), &m0) in rows.iter_mut().zip(xr.iter_mut()).zip(order).zip(mass0) {
         let k = k as usize;
         if k < n {
+            *xr = kernel::Sphere4 { x: x[k], r: r[k] };
             *row = kernel::Row {
                 x: x[k],
                 v: v[k],
@@ -501,6 +563,7 @@ impl ContactModel {
             slot_mass: Vec::new(),
             wall_hist: Vec::new(),
             rows: Vec::new(),
+            xr: Vec::new(),
             sum_f: Vec::new(),
             sum_t: Vec::new(),
             reaction: Vec::new(),
@@ -620,17 +683,25 @@ impl ContactModel {
         // Sphere data in slot (cell) order: local accesses in the pair pass.
         let order = self.neighbor.order();
         self.rows.resize(n, kernel::Row::default());
+        self.xr.resize(n, kernel::Sphere4::default());
         self.sum_f.resize(n, DVec3::ZERO);
         self.sum_t.resize(n, DVec3::ZERO);
         let mass_changed = if parallel {
             self.rows
                 .par_chunks_mut(1024)
+                .zip(self.xr.par_chunks_mut(1024))
                 .zip(order.par_chunks(1024))
                 .zip(self.slot_mass.par_chunks(1024))
-                .map(|((rows, ord), m0)| pack_rows(rows, ord, m0, spheres))
+                .map(|(((rows, xr), ord), m0)| pack_rows(rows, xr, ord, m0, spheres))
                 .reduce(|| false, |a, b| a | b)
         } else {
-            pack_rows(&mut self.rows, order, &self.slot_mass, spheres)
+            pack_rows(
+                &mut self.rows,
+                &mut self.xr,
+                order,
+                &self.slot_mass,
+                spheres,
+            )
         };
         if mass_changed {
             // A mass changed without a rebuild: refresh m* of every pair.
@@ -638,6 +709,7 @@ impl ContactModel {
         }
         let ctx = Ctx {
             rows: &self.rows,
+            xr: &self.xr,
             pair_const: &self.pair_const,
             coef: &self.pair_coef,
             wall_coef: &self.wall_coef,
@@ -706,7 +778,7 @@ impl ContactModel {
         let mut s0 = 0;
         while s0 < n {
             let s1 = (s0 + CHUNK_SLOTS).min(n);
-            buf.collect(ctx.rows, nl, s0, s1, 0, shear);
+            buf.collect(ctx.xr, nl, s0, s1, 0, shear);
             let ratio =
                 kernel::pair_batch(&sd, ctx.pair_const, ctx.dt, &buf.act, shear, &mut buf.out);
             stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
@@ -814,7 +886,7 @@ impl ContactModel {
                 let mut s0 = bs0;
                 while s0 < bs1 {
                     let s1 = (s0 + CHUNK_SLOTS).min(bs1);
-                    buf.collect(ctx.rows, nl, s0, s1, p_base, shear_b);
+                    buf.collect(ctx.xr, nl, s0, s1, p_base, shear_b);
                     let ratio = kernel::pair_batch(
                         &sd,
                         &pair_const[p_base..],

@@ -195,6 +195,16 @@ pub(crate) struct Row {
     pub mat: u32,
 }
 
+/// Centre and radius of a sphere, one aligned half cache line (the candidate test's data).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C, align(32))]
+pub(crate) struct Sphere4 {
+    /// Centre.
+    pub x: DVec3,
+    /// Radius.
+    pub r: f64,
+}
+
 /// Per-sphere inputs of the kernel, indexed by slot.
 pub(crate) struct SphereData<'a> {
     /// Packed kinematics.
