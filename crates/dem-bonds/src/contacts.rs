@@ -196,19 +196,36 @@ struct FeatureHistory {
     history: TangentialHistory,
 }
 
-/// A pair's reaction on its second member, for the parallel gather.
+/// A pair's reaction on its second member, for the parallel gather (subtracted as force, added
+/// as torque).
 #[derive(Debug, Clone, Copy, Default)]
 struct Reaction {
     force: DVec3,
     torque: DVec3,
 }
 
-/// Per-slot sum of a sphere's own pairs, for the parallel gather.
+impl Reaction {
+    /// The reaction of a non-touching pair: `x − (+0) = x` and `x + (−0) = x` hold bitwise for
+    /// every x, so gathering it changes nothing, exactly as the serial path that skips it.
+    const NONE: Reaction = Reaction {
+        force: DVec3::ZERO,
+        torque: DVec3::splat(-0.0),
+    };
+}
+
+/// Per-slot sum of a sphere's own pairs, for the parallel gather (added).
 #[derive(Debug, Clone, Copy, Default)]
 struct OwnSum {
     force: DVec3,
     torque: DVec3,
-    active: bool,
+}
+
+impl OwnSum {
+    /// No own pairs: `x + (−0) = x` bitwise, as the serial path that adds nothing.
+    const NONE: OwnSum = OwnSum {
+        force: DVec3::splat(-0.0),
+        torque: DVec3::splat(-0.0),
+    };
 }
 
 /// Slots per chunk of the pair pass (the chunk's active contacts stay in L1/L2).
@@ -336,7 +353,6 @@ pub struct ContactModel {
     sum_f: Vec<DVec3>,
     sum_t: Vec<DVec3>,
     reaction: Vec<Reaction>,
-    reaction_on: Vec<bool>,
     own: Vec<OwnSum>,
     scratch: Vec<ActiveBuf>,
     built_ids: Vec<SphereId>,
@@ -567,7 +583,6 @@ impl ContactModel {
             sum_f: Vec::new(),
             sum_t: Vec::new(),
             reaction: Vec::new(),
-            reaction_on: Vec::new(),
             own: Vec::new(),
             scratch: Vec::new(),
             built_ids: Vec::new(),
@@ -724,7 +739,6 @@ impl ContactModel {
                 &mut self.shear,
                 &mut self.wall_hist,
                 &mut self.reaction,
-                &mut self.reaction_on,
                 &mut self.own,
                 &mut self.scratch,
                 threads,
@@ -838,7 +852,6 @@ impl ContactModel {
         shear: &mut [DVec3],
         wall_hist: &mut [Vec<FeatureHistory>],
         reaction: &mut Vec<Reaction>,
-        reaction_on: &mut Vec<bool>,
         own: &mut Vec<OwnSum>,
         scratch: &mut Vec<ActiveBuf>,
         threads: usize,
@@ -848,9 +861,8 @@ impl ContactModel {
         let n = sum_f.len();
         let ps = nl.pair_start();
         let n_pairs = nl.pair_count();
-        reaction.resize(n_pairs, Reaction::default());
-        reaction_on.resize(n_pairs, false);
-        own.resize(n, OwnSum::default());
+        reaction.resize(n_pairs, Reaction::NONE);
+        own.resize(n, OwnSum::NONE);
 
         // Phase 1: slot blocks of about equal pair count.
         let n_blocks = (4 * threads).min(n.max(1));
@@ -868,21 +880,19 @@ impl ContactModel {
         let shear_blocks = split_at_bounds(&mut shear[..n_pairs], &pair_bounds);
         let pair_const = ctx.pair_const;
         let reaction_blocks = split_at_bounds(&mut reaction[..n_pairs], &pair_bounds);
-        let on_blocks = split_at_bounds(&mut reaction_on[..n_pairs], &pair_bounds);
         let sd = ctx.sphere_data();
         let pair_stats = own_blocks
             .into_par_iter()
             .zip(shear_blocks)
             .zip(reaction_blocks)
-            .zip(on_blocks)
             .zip(scratch[..n_blocks].par_iter_mut())
             .enumerate()
-            .map(|(blk, ((((own_b, shear_b), react_b), on_b), buf))| {
+            .map(|(blk, (((own_b, shear_b), react_b), buf))| {
                 let mut stats = ContactStats::default();
                 let (bs0, bs1) = (slot_bounds[blk], slot_bounds[blk + 1]);
                 let p_base = pair_bounds[blk];
-                own_b.fill(OwnSum::default());
-                on_b.fill(false);
+                own_b.fill(OwnSum::NONE);
+                react_b.fill(Reaction::NONE);
                 let mut s0 = bs0;
                 while s0 < bs1 {
                     let s1 = (s0 + CHUNK_SLOTS).min(bs1);
@@ -901,10 +911,7 @@ impl ContactModel {
                     let mut k = 0;
                     while k < len {
                         let s = buf.act[k].s as usize;
-                        let mut acc = OwnSum {
-                            active: true,
-                            ..OwnSum::default()
-                        };
+                        let mut acc = OwnSum::default();
                         while k < len && buf.act[k].s as usize == s {
                             let o = &buf.out[k];
                             let lp = buf.act[k].h as usize;
@@ -914,7 +921,6 @@ impl ContactModel {
                                 force: o.force,
                                 torque: o.torque_j,
                             };
-                            on_b[lp] = true;
                             k += 1;
                         }
                         own_b[s - bs0] = acc;
@@ -934,7 +940,6 @@ impl ContactModel {
         let is = nl.incoming_start();
         let ip = nl.incoming_pairs();
         let reaction: &[Reaction] = reaction;
-        let reaction_on: &[bool] = reaction_on;
         let own: &[OwnSum] = own;
         let f_blocks = split_at_bounds(sum_f, &t_bounds);
         let t_blocks = split_at_bounds(sum_t, &t_bounds);
@@ -952,15 +957,14 @@ impl ContactModel {
                     let t = t0 + dt_;
                     let mut f = DVec3::ZERO;
                     let mut tq = DVec3::ZERO;
+                    // Branch-free: non-touching reactions and empty own sums are neutral.
                     for &q in &ip[is[t] as usize..is[t + 1] as usize] {
-                        if reaction_on[q as usize] {
-                            let r = &reaction[q as usize];
+                        if let Some(r) = reaction.get(q as usize) {
                             f -= r.force;
                             tq += r.torque;
                         }
                     }
-                    let o = &own[t];
-                    if o.active {
+                    if let Some(o) = own.get(t) {
                         f += o.force;
                         tq += o.torque;
                     }
