@@ -426,8 +426,27 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
             }
             Err(e) => {
                 bar.abandon();
-                eprintln!("run stopped: {e}");
-                status = ("unstable".to_string(), Some(e.to_string()));
+                let exceeded: Vec<String> = inp
+                    .report
+                    .criteria
+                    .iter()
+                    .filter(|c| dt > c.limit)
+                    .map(|c| {
+                        format!(
+                            "{} (dt = {:.2} × its limit {:.3e} s)",
+                            c.criterion,
+                            dt / c.limit,
+                            c.limit
+                        )
+                    })
+                    .collect();
+                let why = if exceeded.is_empty() {
+                    format!("{e}")
+                } else {
+                    format!("{e}; the step violates: {}", exceeded.join(", "))
+                };
+                eprintln!("run stopped: {why}");
+                status = ("unstable".to_string(), Some(why));
                 break;
             }
         }
