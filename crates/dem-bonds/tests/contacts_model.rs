@@ -464,3 +464,140 @@ fn results_independent_of_storage_order() {
         "histories depend on storage order"
     );
 }
+
+/// Non-plane walls: a sphere pressed into the corner of a box container touches its three faces
+/// and is pushed towards the interior along the diagonal; a sphere pressed against a cylindrical
+/// post is pushed radially away from its axis. Histories of every feature survive a rebuild.
+#[test]
+fn box_corner_and_cylinder_post_contacts() {
+    use geometry::{FreeSide, Shape, Wall};
+    let mat = deck_material();
+    let r = 1e-3;
+    let walls = Geometry {
+        walls: vec![
+            Wall::new(
+                "box",
+                Shape::Box {
+                    min: DVec3::ZERO,
+                    max: DVec3::splat(0.02),
+                    free: FreeSide::Inside,
+                },
+            ),
+            Wall::new(
+                "post",
+                Shape::Cylinder {
+                    start: DVec3::new(0.01, 0.01, 0.0),
+                    end: DVec3::new(0.01, 0.01, 0.02),
+                    radius: 2e-3,
+                    free: FreeSide::Outside,
+                },
+            ),
+        ],
+    };
+    let mut s = Spheres::default();
+    // Corner sphere: overlaps the three faces x = 0, y = 0, z = 0 by 1 % of r.
+    // Spinning (tangential slip at every face) but not moving (no normal damping).
+    push(
+        &mut s,
+        7,
+        0,
+        r,
+        2500.0,
+        DVec3::splat(0.99 * r),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    // Post sphere: overlaps the post surface (radius 2 mm) by 1 % of r, along +x.
+    let xp = DVec3::new(0.01 + 2e-3 + 0.99 * r, 0.01, 0.01);
+    push(&mut s, 9, 0, r, 2500.0, xp, DVec3::ZERO, DVec3::ZERO);
+    let mut model = ContactModel::new(vec![mat], walls, mat, 2e-4);
+    let (mut f, mut t) = (vec![DVec3::ZERO; 2], vec![DVec3::ZERO; 2]);
+    // At rest: only elastic normal forces.
+    let st = model.accumulate(&s, 1e-6, &mut f, &mut t);
+    assert_eq!(
+        st.wall_contacts, 4,
+        "three box faces + one post contact, got {}",
+        st.wall_contacts
+    );
+    let diag = f[0].normalize().dot(DVec3::ONE.normalize());
+    assert!(
+        diag > 1.0 - 1e-12,
+        "corner force {:?} not along the inward diagonal",
+        f[0]
+    );
+    let radial = f[1].normalize().dot(DVec3::X);
+    assert!(radial > 1.0 - 1e-12, "post force {:?} not radial", f[1]);
+    // Spinning: tangential slip builds a history at every feature.
+    s.omega[0] = DVec3::new(10.0, -20.0, 5.0);
+    s.omega[1] = DVec3::new(0.0, 0.0, 30.0);
+    for _ in 0..5 {
+        model.accumulate(&s, 1e-6, &mut f, &mut t);
+    }
+    let before = model.export_state();
+    assert_eq!(before.walls.len(), 4, "one history per touching feature");
+    assert!(
+        before.walls.iter().all(|w| w.history.shear.length() > 0.0),
+        "histories not built"
+    );
+    model.invalidate();
+    let st = model.accumulate(&s, 0.0, &mut f, &mut t);
+    assert!(st.rebuilt);
+    let after = model.export_state();
+    let keys = |v: &Vec<dem_bonds::contacts::WallHistoryRecord>| {
+        v.iter()
+            .map(|w| (w.sphere, w.wall, w.feature))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        keys(&before.walls),
+        keys(&after.walls),
+        "wall histories lost at a rebuild"
+    );
+    for (a, b) in before.walls.iter().zip(&after.walls) {
+        let err = (a.history.shear - b.history.shear).length() / a.history.shear.length();
+        assert!(
+            err < 1e-12,
+            "history changed across a dt = 0 rebuild: {a:?} vs {b:?}"
+        );
+    }
+}
+
+/// Degenerate systems evaluate without panicking: no spheres, one sphere, two coincident
+/// spheres (no defined normal: no contact, as sphere_sphere).
+#[test]
+fn degenerate_systems() {
+    let mat = deck_material();
+    let mut model = ContactModel::new(vec![mat], open_box(0.01), mat, 1e-4);
+    let st = model.accumulate(&Spheres::default(), 1e-6, &mut [], &mut []);
+    assert_eq!((st.pair_contacts, st.wall_contacts), (0, 0));
+    let mut s = Spheres::default();
+    push(
+        &mut s,
+        1,
+        0,
+        1e-3,
+        2500.0,
+        DVec3::splat(0.005),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    let (mut f, mut t) = (vec![DVec3::ZERO; 2], vec![DVec3::ZERO; 2]);
+    let st = model.accumulate(&s, 1e-6, &mut f[..1], &mut t[..1]);
+    assert_eq!((st.pair_contacts, st.wall_contacts), (0, 0));
+    push(
+        &mut s,
+        2,
+        0,
+        1e-3,
+        2500.0,
+        DVec3::splat(0.005),
+        DVec3::ZERO,
+        DVec3::ZERO,
+    );
+    let st = model.accumulate(&s, 1e-6, &mut f, &mut t);
+    assert_eq!(
+        st.pair_contacts, 0,
+        "coincident centres have no contact normal"
+    );
+    assert!(f.iter().all(|v| v.is_finite()), "non-finite force {f:?}");
+}
