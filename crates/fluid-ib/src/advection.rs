@@ -33,7 +33,13 @@ impl Padded {
     }
 
     /// Copies `u` into the interiors and fills the ghost layers from the boundary conditions.
-    pub fn fill(&mut self, layout: &Layout, bc: &BoundaryConditions, u: &[Vec<f64>; 3]) {
+    pub fn fill(
+        &mut self,
+        layout: &Layout,
+        bc: &BoundaryConditions,
+        u: &[Vec<f64>; 3],
+        ov: &[Option<[Vec<f64>; 3]>; 6],
+    ) {
         for c in 0..3 {
             let fd = layout.faces(c);
             let pd = self.dims[c];
@@ -47,11 +53,12 @@ impl Padded {
                 }
             }
             for d in 0..3 {
-                Self::fill_dir(layout, bc, c, d, fd, pd, pv);
+                Self::fill_dir(layout, bc, c, d, fd, pd, pv, ov);
             }
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn fill_dir(
         layout: &Layout,
         bc: &BoundaryConditions,
@@ -60,6 +67,7 @@ impl Padded {
         fd: Dims,
         pd: [usize; 3],
         pv: &mut [f64],
+        ov: &[Option<[Vec<f64>; 3]>; 6],
     ) {
         let m = fd.n[d];
         let (a1, a2) = match d {
@@ -91,12 +99,25 @@ impl Padded {
                     }
                 }
             };
+            let over = if layout.periodic[d] || d == c {
+                None
+            } else {
+                ov[BoxFace::of(d, side).index()].as_ref().map(|o| &o[c])
+            };
             for q in 0..pd[a2] {
                 for p in 0..pd[a1] {
                     let g = at(ghost, p, q);
                     pv[g] = match rule {
                         Rule::Copy(t) => pv[at(t, p, q)],
-                        Rule::Reflect(uw) => 2.0 * uw - pv[at(adj, p, q)],
+                        Rule::Reflect(uw) => {
+                            let w = match over {
+                                Some(o) if p >= 1 && q >= 1 && p <= fd.n[a1] && q <= fd.n[a2] => {
+                                    o[(p - 1) + fd.n[a1] * (q - 1)]
+                                }
+                                _ => uw,
+                            };
+                            2.0 * w - pv[at(adj, p, q)]
+                        }
                     };
                 }
             }

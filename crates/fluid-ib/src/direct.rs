@@ -51,17 +51,7 @@ impl DirectCholesky {
     /// diagonal); later coefficient changes may only zero links, not add new ones.
     pub fn new(a: &Stencil, null: &Nullspace) -> Result<Self> {
         let n = a.len();
-        // Pinned unknowns: the first member of each floating component.
-        let mut pinned = vec![false; n];
-        if !null.is_empty() {
-            let mut done = vec![false; null.n_comp];
-            for (i, &c) in null.comp.iter().enumerate() {
-                if c != u32::MAX && !done[c as usize] {
-                    done[c as usize] = true;
-                    pinned[i] = true;
-                }
-            }
-        }
+        let pinned = Self::pins(n, null);
         // Upper-triangular CSC pattern: column j holds rows i ≤ j.
         let mut cols: Vec<Vec<(usize, (usize, usize))>> = vec![Vec::new(); n];
         // (row, (kind, payload)): kind 3 = diag; d = link direction with payload = link owner.
@@ -145,6 +135,26 @@ impl DirectCholesky {
         };
         s.factor(a)?;
         Ok(s)
+    }
+
+    fn pins(n: usize, null: &Nullspace) -> Vec<bool> {
+        // Pinned unknowns: the first member of each floating component.
+        let mut pinned = vec![false; n];
+        if !null.is_empty() {
+            let mut done = vec![false; null.n_comp];
+            for (i, &c) in null.comp.iter().enumerate() {
+                if c != u32::MAX && !done[c as usize] {
+                    done[c as usize] = true;
+                    pinned[i] = true;
+                }
+            }
+        }
+        pinned
+    }
+
+    /// Re-selects the pinned unknowns (one per floating component of `null`).
+    pub fn set_pinned(&mut self, null: &Nullspace) {
+        self.pinned = Self::pins(self.n, null);
     }
 
     /// Number of stored entries of the factor L.

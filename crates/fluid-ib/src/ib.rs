@@ -25,8 +25,12 @@
 use crate::error::{FluidError, Result};
 use crate::grid::{BoxFace, Layout};
 use crate::solver::{BC_FIXED, IB, SOLID, SignedDistance, THETA_MIN, crossing_fraction};
-use crate::stencil::Stencil;
+use crate::stencil::{Nullspace, Stencil};
 use glam::DVec3;
+
+/// Lower clamp of the Schur-complement scaling (smaller values over-correct some cut-cell
+/// modes and make the steady-state iteration oscillate; 0.3 was the fastest in the C4 runs).
+const SCHUR_MIN: f64 = 0.3;
 use serde::{Deserialize, Serialize};
 
 /// Kinematics of one immersed sphere (the particle side's input to the fluid).
@@ -164,6 +168,9 @@ pub(crate) struct IbState {
     static_loads: Vec<HydroLoad>,
     applied_geometry: Vec<(DVec3, f64)>,
     applied_once: bool,
+    /// Pressure-operator entries changed by the last cut: cells and `(direction, cell)` links.
+    p_touched_cells: Vec<usize>,
+    p_touched_w: Vec<(u8, usize)>,
 }
 
 impl IbState {
@@ -188,6 +195,8 @@ impl IbState {
             loads: Vec::new(),
             applied_geometry: Vec::new(),
             applied_once: false,
+            p_touched_cells: Vec::new(),
+            p_touched_w: Vec::new(),
         }
     }
 
@@ -213,13 +222,19 @@ impl IbState {
             .collect()
     }
 
-    /// True if `x` is inside a static body or a sphere of the last step.
-    pub fn contains(&self, layout: &Layout, x: DVec3) -> bool {
-        self.statics.iter().any(|b| b.sdf.signed_distance(x) < 0.0)
-            || self
-                .spheres
-                .iter()
-                .any(|s| layout.min_image(x, s.position).length_squared() < s.radius * s.radius)
+    /// Signed distance of `x` to the nearest body surface (> 0 outside all bodies).
+    pub fn distance(&self, layout: &Layout, x: DVec3) -> f64 {
+        let a = self
+            .statics
+            .iter()
+            .map(|b| b.sdf.signed_distance(x))
+            .fold(f64::INFINITY, f64::min);
+        let b = self
+            .spheres
+            .iter()
+            .map(|s| layout.min_image(x, s.position).length() - s.radius)
+            .fold(f64::INFINITY, f64::min);
+        a.min(b)
     }
 
     /// Rejects spheres that are non-finite, unresolved, leave the domain or cut a wall.
@@ -547,7 +562,7 @@ impl IbState {
         for c in 0..3 {
             let st = &mut vel[c];
             for r in &rows.inside[c] {
-                st.diag[r.idx] = 1.0;
+                st.diag[r.idx] = st.fixed_diag;
                 st.active[r.idx] = false;
                 for d in 0..3 {
                     if st.w[d][r.idx] != 0.0 {
@@ -576,6 +591,142 @@ impl IbState {
         [changed; 3]
     }
 
+    /// Rebuilds the pressure operator from `pbase` with the faces inside bodies removed (the
+    /// body surface becomes a no-flux boundary of the projection, so the projected velocity
+    /// keeps the rigid motion of eq 3 exactly); cells left without links become inactive.
+    /// Returns the null space of the new operator.
+    pub fn apply_pressure(
+        &mut self,
+        layout: &Layout,
+        pbase: &Stencil,
+        pst: &mut Stencil,
+        null_base: &Nullspace,
+    ) -> Nullspace {
+        for &i in &self.p_touched_cells {
+            pst.diag[i] = pbase.diag[i];
+            pst.active[i] = pbase.active[i];
+        }
+        for &(d, i) in &self.p_touched_w {
+            pst.w[d as usize][i] = pbase.w[d as usize][i];
+        }
+        self.p_touched_cells.clear();
+        self.p_touched_w.clear();
+        for c in 0..3 {
+            let fd = layout.faces(c);
+            for r in &self.rows.inside[c] {
+                let (lo, hi) = crate::solver::FluidSolver::face_cells(layout, c, fd.ijk(r.idx));
+                if let (Some(l), Some(h)) = (lo, hi) {
+                    if l == h {
+                        continue;
+                    }
+                    let w = pst.w[c][l];
+                    if w != 0.0 {
+                        pst.w[c][l] = 0.0;
+                        pst.diag[l] -= w;
+                        pst.diag[h] -= w;
+                        self.p_touched_w.push((c as u8, l));
+                        self.p_touched_cells.push(l);
+                        self.p_touched_cells.push(h);
+                    }
+                }
+            }
+        }
+        let mut null = null_base.clone();
+        for &i in &self.p_touched_cells {
+            if pst.active[i] && pst.diag[i] <= 1e-9 * pbase.diag[i] {
+                pst.active[i] = false;
+                pst.diag[i] = 1.0;
+            }
+        }
+        if !null.is_empty() {
+            for &i in &self.p_touched_cells {
+                if !pst.active[i] && null.comp[i] != u32::MAX {
+                    null.count[null.comp[i] as usize] -= 1;
+                    null.comp[i] = u32::MAX;
+                }
+            }
+        }
+        null
+    }
+
+    /// Cells next to body rows with the factor `s_i ∈ (0, 1]` by which the body reduces the
+    /// cell's diagonal of the pressure Schur complement `D A⁻¹ G` (estimated with the
+    /// diagonals of the momentum operators, relative to the body-free operator). Dividing the
+    /// rotational correction `μ∇·u*` by `s_i` is a Jacobi preconditioner for the
+    /// pressure iteration near bodies: cut cells whose open faces are tied to the surface by
+    /// strong closures otherwise converge very slowly to the steady state. It vanishes with
+    /// ∇·u*, so the steady solution is unchanged.
+    pub fn schur_scaling(
+        &self,
+        layout: &Layout,
+        base: &[Stencil; 3],
+        vel: &[Stencil; 3],
+        pbase: &Stencil,
+        kind: &[Vec<u8>; 3],
+    ) -> Vec<(usize, f64)> {
+        let mut cells: Vec<usize> = Vec::new();
+        for c in 0..3 {
+            let fd = layout.faces(c);
+            let push = |idx: usize, cells: &mut Vec<usize>| {
+                let (lo, hi) = crate::solver::FluidSolver::face_cells(layout, c, fd.ijk(idx));
+                cells.extend(lo);
+                cells.extend(hi);
+            };
+            for r in &self.rows.inside[c] {
+                push(r.idx, &mut cells);
+            }
+            for r in &self.rows.closure[c] {
+                push(r.idx, &mut cells);
+            }
+        }
+        cells.sort_unstable();
+        cells.dedup();
+        let cd = layout.cells();
+        let mut out = Vec::with_capacity(cells.len());
+        for &i in &cells {
+            if !pbase.active[i] {
+                continue;
+            }
+            let ijk = cd.ijk(i);
+            let mut num = 0.0;
+            let mut den = 0.0;
+            for c in 0..3 {
+                let fd = layout.faces(c);
+                for up in [false, true] {
+                    let mut f = ijk;
+                    if up {
+                        f[c] += 1;
+                        if f[c] == fd.n[c] {
+                            f[c] = 0;
+                        }
+                    }
+                    let idx = fd.idx(f[0], f[1], f[2]);
+                    let k = kind[c][idx];
+                    if k == BC_FIXED || k == SOLID || !base[c].active[idx] {
+                        continue;
+                    }
+                    let (lo, hi) = crate::solver::FluidSolver::face_cells(layout, c, f);
+                    let w = match (lo, hi) {
+                        (Some(l), Some(h)) if l != h => pbase.w[c][l],
+                        (Some(_), Some(_)) => continue,
+                        _ => 2.0 * layout.grid.spacing,
+                    };
+                    den += w;
+                    if k != IB {
+                        num += w * base[c].diag[idx] / vel[c].diag[idx];
+                    }
+                }
+            }
+            if den > 0.0 {
+                let s = (num / den).clamp(SCHUR_MIN, 1.0);
+                if s < 1.0 {
+                    out.push((i, s));
+                }
+            }
+        }
+        out
+    }
+
     /// Updates the imposed velocities for unchanged geometry (new v, ω).
     fn refresh_values(&mut self, layout: &Layout, spheres: &[SphereKinematics]) {
         let ns = self.statics.len();
@@ -602,7 +753,7 @@ impl IbState {
 
     /// Imposes the body rows on the right-hand side of component `c` (keeping the plain
     /// values for the loads).
-    pub fn set_rhs(&mut self, c: usize, rhs: &mut [f64]) {
+    pub fn set_rhs(&mut self, c: usize, rhs: &mut [f64], fixed_diag: f64) {
         for r in self.rows.inside[c].iter_mut() {
             r.rhs_plain = rhs[r.idx];
         }
@@ -610,7 +761,7 @@ impl IbState {
             rhs[r.idx] += r.kappa / r.theta * r.value;
         }
         for r in &self.rows.inside[c] {
-            rhs[r.idx] = r.value;
+            rhs[r.idx] = fixed_diag * r.value;
         }
     }
 

@@ -28,7 +28,8 @@ pub struct SolverOptions {
     pub velocity: SolverKind,
     /// Solver for the pressure (Poisson) system.
     pub pressure: SolverKind,
-    /// `Auto` uses the direct solver up to this many unknowns per system.
+    /// `Auto` uses the direct solver up to this many unknowns per system (a quarter of it
+    /// for 3D grids, where the factor fills in much more).
     pub direct_max_unknowns: usize,
     /// Relative residual tolerance `‖b − Ax‖₂ ≤ tol ‖b‖₂` of the momentum solves.
     pub velocity_tolerance: f64,
@@ -104,8 +105,8 @@ pub struct SolveStats {
 pub trait LinearSolver: Send + Sync {
     /// Short name for reports.
     fn name(&self) -> &'static str;
-    /// Re-reads the coefficients of `a` (same pattern, changed values).
-    fn update(&mut self, a: &Stencil) -> Result<()>;
+    /// Re-reads the coefficients of `a` (same pattern, changed values) and its null space.
+    fn update(&mut self, a: &Stencil, null: &Nullspace) -> Result<()>;
     /// Solves `a x = b` to relative residual `tol`, starting from `x`.
     fn solve(
         &mut self,
@@ -129,7 +130,14 @@ pub fn make_solver(
 ) -> Result<Box<dyn LinearSolver>> {
     let kind = match kind {
         SolverKind::Auto => {
-            if a.len() <= opt.direct_max_unknowns {
+            // Fill-in of a 3D factor grows much faster than of a 2D one.
+            let three_d = a.dims.n.iter().all(|&m| m >= 4);
+            let limit = if three_d {
+                opt.direct_max_unknowns / 4
+            } else {
+                opt.direct_max_unknowns
+            };
+            if a.len() <= limit {
                 SolverKind::Direct
             } else {
                 SolverKind::MgPcg
@@ -181,7 +189,9 @@ impl LinearSolver for Direct {
     fn name(&self) -> &'static str {
         "faer sparse Cholesky"
     }
-    fn update(&mut self, a: &Stencil) -> Result<()> {
+    fn update(&mut self, a: &Stencil, null: &Nullspace) -> Result<()> {
+        self.null = null.clone();
+        self.chol.set_pinned(null);
         self.chol.factor(a)
     }
     fn solve(
@@ -354,21 +364,22 @@ impl LinearSolver for Multigrid {
         }
     }
 
-    fn update(&mut self, a: &Stencil) -> Result<()> {
+    fn update(&mut self, a: &Stencil, null: &Nullspace) -> Result<()> {
+        self.null = null.clone();
         self.levels = Self::build_levels(a, self.lap_scale, self.coarse_max);
         match self.levels.last() {
             Some(l) => {
                 let null = Nullspace::find(&l.a);
-                if null.is_empty() {
-                    // Same pattern as before (links can only vanish): refactorise in place.
-                    if self.coarse.factor(&l.a).is_err() {
-                        self.coarse = DirectCholesky::new(&l.a, &null)?;
-                    }
-                } else {
+                // Same pattern as before (links can only vanish): refactorise in place.
+                self.coarse.set_pinned(&null);
+                if self.coarse.factor(&l.a).is_err() {
                     self.coarse = DirectCholesky::new(&l.a, &null)?;
                 }
             }
-            None => self.coarse.factor(a)?,
+            None => {
+                self.coarse.set_pinned(null);
+                self.coarse.factor(a)?
+            }
         }
         Ok(())
     }

@@ -302,9 +302,19 @@ pub struct FluidSolver {
     pub(crate) base: [Stencil; 3],
     /// Velocity operators with the immersed-body rows (equal to `base` when there are none).
     pub(crate) vel: [Stencil; 3],
-    pub(crate) bc_rhs: [Vec<(usize, f64)>; 3],
+    /// Links of free faces to fixed boundary faces: `(face, fixed face, coefficient)`.
+    pub(crate) fixed_links: [Vec<(usize, usize, f64)>; 3],
+    /// Dirichlet closures of free faces at box walls: `(face, box face, coefficient, value)`.
+    pub(crate) wall_links: [Vec<(usize, BoxFace, f64, f64)>; 3],
+    /// Per-face prescribed wall velocities (tangential components on the wall plane) for
+    /// the advection ghosts, set by [`FluidSolver::set_face_velocity`].
+    face_override: [Option<[Vec<f64>; 3]>; 6],
     pub(crate) pst: Stencil,
     pub(crate) pnull: Nullspace,
+    pbase: Stencil,
+    pnull_base: Nullspace,
+    /// Jacobi scaling of the rotational correction in cells cut by immersed bodies.
+    rot_scale: Vec<(usize, f64)>,
     vsolve: Vec<Box<dyn LinearSolver>>,
     psolve: Box<dyn LinearSolver>,
     pub(crate) u: [Vec<f64>; 3],
@@ -446,11 +456,14 @@ impl FluidSolver {
         // Momentum operators (finite-volume, divided by ρ).
         let shift0 = nu / (h * h);
         let mut base: Vec<Stencil> = Vec::with_capacity(3);
-        let mut bc_rhs: [Vec<(usize, f64)>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+        let mut fixed_links: [Vec<(usize, usize, f64)>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+        let mut wall_links: [Vec<(usize, BoxFace, f64, f64)>; 3] =
+            [Vec::new(), Vec::new(), Vec::new()];
         for c in 0..3 {
             let fd = layout.faces(c);
             let mut st = Stencil::identity(fd);
             st.shift = shift0;
+            st.fixed_diag = 6.0 * nu * h;
             let kc = &kind[c];
             let mut extra: Vec<f64> = vec![0.0; fd.len()];
             for idx in 0..fd.len() {
@@ -463,7 +476,6 @@ impl FluidSolver {
                 st.vol[idx] = vol;
                 st.active[idx] = true;
                 let x = layout.face_pos(c, ijk);
-                let mut rhs_add = 0.0;
                 for d in 0..3 {
                     let area = if d != c && half { 0.5 * h * h } else { h * h };
                     let kappa = nu * area / h;
@@ -483,7 +495,7 @@ impl FluidSolver {
                                     }
                                     BC_FIXED if phi[c][g] > eps => {
                                         extra[idx] += kappa;
-                                        rhs_add += kappa * u[c][g];
+                                        fixed_links[c].push((idx, g, kappa));
                                     }
                                     _ => {
                                         // Static solid between x and its neighbour.
@@ -507,11 +519,15 @@ impl FluidSolver {
                                 if d == c {
                                     continue; // Neumann at an open boundary face.
                                 }
-                                match bc.get(BoxFace::of(d, up)) {
-                                    FaceBc::NoSlip | FaceBc::Inflow(_) => extra[idx] += 2.0 * kappa,
+                                let bf = BoxFace::of(d, up);
+                                match bc.get(bf) {
+                                    FaceBc::NoSlip | FaceBc::Inflow(_) => {
+                                        extra[idx] += 2.0 * kappa;
+                                        wall_links[c].push((idx, bf, 2.0 * kappa, 0.0));
+                                    }
                                     FaceBc::MovingWall { velocity } => {
                                         extra[idx] += 2.0 * kappa;
-                                        rhs_add += 2.0 * kappa * velocity[c];
+                                        wall_links[c].push((idx, bf, 2.0 * kappa, velocity[c]));
                                     }
                                     FaceBc::Pressure { .. } | FaceBc::Periodic => {}
                                 }
@@ -519,14 +535,13 @@ impl FluidSolver {
                         }
                     }
                 }
-                if rhs_add != 0.0 {
-                    bc_rhs[c].push((idx, rhs_add));
-                }
             }
             for idx in 0..fd.len() {
-                if st.active[idx] {
-                    st.diag[idx] = extra[idx] + shift0 * st.vol[idx];
-                }
+                st.diag[idx] = if st.active[idx] {
+                    extra[idx] + shift0 * st.vol[idx]
+                } else {
+                    st.fixed_diag
+                };
             }
             base.push(st);
         }
@@ -622,7 +637,12 @@ impl FluidSolver {
             kind,
             base,
             vel,
-            bc_rhs,
+            fixed_links,
+            wall_links,
+            face_override: [None, None, None, None, None, None],
+            pbase: pst.clone(),
+            rot_scale: Vec::new(),
+            pnull_base: pnull.clone(),
             pst,
             pnull,
             vsolve,
@@ -782,6 +802,87 @@ impl FluidSolver {
         self.has_nl_old = false;
     }
 
+    /// Prescribes a spatially varying velocity `f(x)` on a wall or inflow face of the box
+    /// (normal and tangential components, evaluated on the face plane), e.g. the far field
+    /// of an unbounded flow on a truncated domain. The normal components change the mass
+    /// flux through the face; in a closed domain the net flux must stay zero.
+    pub fn set_face_velocity(&mut self, face: BoxFace, f: impl Fn(DVec3) -> DVec3) -> Result<()> {
+        match self.bc.get(face) {
+            FaceBc::NoSlip | FaceBc::MovingWall { .. } | FaceBc::Inflow(_) => {}
+            other => {
+                return Err(FluidError::InvalidParameter {
+                    field: "set_face_velocity.face",
+                    value: format!("{}: {other:?}", face.name()),
+                    reason: "only wall and inflow faces carry a prescribed velocity",
+                });
+            }
+        }
+        let g = self.layout.grid;
+        let d = face.axis();
+        let plane = g.origin[d]
+            + if face.is_high() {
+                g.cells[d] as f64 * g.spacing
+            } else {
+                0.0
+            };
+        let on_plane = |mut x: DVec3| {
+            x[d] = plane;
+            x
+        };
+        // Normal components on the boundary faces.
+        let fd = self.layout.faces(d);
+        let i = if face.is_high() { g.cells[d] } else { 0 };
+        for idx in 0..fd.len() {
+            let ijk = fd.ijk(idx);
+            if ijk[d] == i && self.kind[d][idx] == BC_FIXED {
+                let v = f(self.layout.face_pos(d, ijk))[d];
+                if !v.is_finite() {
+                    return Err(FluidError::InvalidParameter {
+                        field: "set_face_velocity.f",
+                        value: format!("{v}"),
+                        reason: "must be finite",
+                    });
+                }
+                self.u[d][idx] = v;
+                self.u_old[d][idx] = v;
+            }
+        }
+        // Tangential closures and advection ghosts.
+        let mut ov: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+        for c in (0..3).filter(|&c| c != d) {
+            let fc = self.layout.faces(c);
+            for e in self.wall_links[c].iter_mut() {
+                if e.1 == face {
+                    e.3 = f(on_plane(self.layout.face_pos(c, fc.ijk(e.0))))[c];
+                }
+            }
+            let (a1, a2) = match d {
+                0 => (1, 2),
+                1 => (0, 2),
+                _ => (0, 1),
+            };
+            let mut arr = vec![0.0; fc.n[a1] * fc.n[a2]];
+            for q in 0..fc.n[a2] {
+                for p in 0..fc.n[a1] {
+                    let mut ijk = [0usize; 3];
+                    ijk[a1] = p;
+                    ijk[a2] = q;
+                    arr[p + fc.n[a1] * q] = f(on_plane(self.layout.face_pos(c, ijk)))[c];
+                }
+            }
+            if arr.iter().any(|v| !v.is_finite()) {
+                return Err(FluidError::InvalidParameter {
+                    field: "set_face_velocity.f",
+                    value: "non-finite".into(),
+                    reason: "must be finite",
+                });
+            }
+            ov[c] = arr;
+        }
+        self.face_override[face.index()] = Some(ov);
+        Ok(())
+    }
+
     /// Sets the pressure at every fluid cell centre from `f(x)`.
     pub fn set_pressure(&mut self, f: impl Fn(DVec3) -> f64) {
         let cd = self.layout.cells();
@@ -928,35 +1029,12 @@ impl FluidSolver {
                 (1.0, 0.0)
             };
         let shift = a0 / dt;
-        let mut updates = 0;
-        let mut dirty = [false; 3];
-        if shift != self.vel_shift {
-            for c in 0..3 {
-                self.base[c].set_shift(shift);
-                self.vel[c].set_shift(shift);
-                dirty[c] = true;
-            }
-            self.vel_shift = shift;
-        }
-        // Immersed bodies: rows of the momentum operators.
-        let ib_changed = self.ib.apply(
-            &self.layout,
-            &self.base,
-            &mut self.vel,
-            &mut self.kind,
-            spheres,
-            self.walls.as_deref(),
-        );
-        for c in 0..3 {
-            if dirty[c] || ib_changed[c] {
-                self.vsolve[c].update(&self.vel[c])?;
-                updates += 1;
-            }
-        }
+        let updates = self.prepare_operators(shift, spheres)?;
 
         // Advection N* = e0 Nⁿ + e1 Nⁿ⁻¹.
         if self.num.advection {
-            self.pad.fill(&self.layout, &self.bc, &self.u);
+            self.pad
+                .fill(&self.layout, &self.bc, &self.u, &self.face_override);
             advection(&self.layout, &self.pad, &mut self.nl);
         }
 
@@ -965,7 +1043,7 @@ impl FluidSolver {
         let mut vstats = [SolveStats::default(); 3];
         for c in 0..3 {
             self.momentum_rhs(c, dt, a1, a2, e0, e1, g[c]);
-            self.ib.set_rhs(c, &mut self.rhs[c]);
+            self.ib.set_rhs(c, &mut self.rhs[c], self.vel[c].fixed_diag);
             // Initial guess: extrapolation of the last two steps.
             let fd = self.layout.faces(c);
             let xs = &mut self.ustar[c];
@@ -979,7 +1057,8 @@ impl FluidSolver {
                             self.u[c][idx]
                         }
                     }
-                    _ => self.rhs[c][idx],
+                    IB => self.rhs[c][idx] / self.vel[c].fixed_diag,
+                    _ => self.u[c][idx],
                 };
             }
             let tol = self.num.solvers.velocity_tolerance;
@@ -1044,6 +1123,11 @@ impl FluidSolver {
         } else {
             0.0
         };
+        if chi != 0.0 {
+            for &(i, sc) in &self.rot_scale {
+                self.div[i] /= sc;
+            }
+        }
         for i in 0..self.p.len() {
             if self.pst.active[i] {
                 self.p[i] += self.dp[i] - chi * self.div[i];
@@ -1077,6 +1161,50 @@ impl FluidSolver {
         Ok(())
     }
 
+    /// Sets the mass coefficient of the momentum operators, rebuilds the immersed-body rows
+    /// and the pressure operator when the geometry changed, and refactorises / rebuilds the
+    /// solvers that need it. Returns the number of operator updates.
+    fn prepare_operators(&mut self, shift: f64, spheres: &[SphereKinematics]) -> Result<usize> {
+        let mut updates = 0;
+        let mut dirty = [false; 3];
+        if shift != self.vel_shift {
+            for c in 0..3 {
+                self.base[c].set_shift(shift);
+                self.vel[c].set_shift(shift);
+                dirty[c] = true;
+            }
+            self.vel_shift = shift;
+        }
+        let ib_changed = self.ib.apply(
+            &self.layout,
+            &self.base,
+            &mut self.vel,
+            &mut self.kind,
+            spheres,
+            self.walls.as_deref(),
+        );
+        let no_null = Nullspace::default();
+        for c in 0..3 {
+            if dirty[c] || ib_changed[c] {
+                self.vsolve[c].update(&self.vel[c], &no_null)?;
+                updates += 1;
+            }
+        }
+        if ib_changed.iter().any(|&b| b) {
+            let was_active = self.pst.active.clone();
+            self.pnull =
+                self.ib
+                    .apply_pressure(&self.layout, &self.pbase, &mut self.pst, &self.pnull_base);
+            self.psolve.update(&self.pst, &self.pnull)?;
+            updates += 1;
+            self.fill_new_pressure_cells(&was_active);
+            self.rot_scale =
+                self.ib
+                    .schur_scaling(&self.layout, &self.base, &self.vel, &self.pbase, &self.kind);
+        }
+        Ok(updates)
+    }
+
     #[allow(clippy::too_many_arguments)]
     fn momentum_rhs(&mut self, c: usize, dt: f64, a1: f64, a2: f64, e0: f64, e1: f64, g: f64) {
         let layout = self.layout;
@@ -1087,6 +1215,7 @@ impl FluidSolver {
         let adv = self.num.advection;
         let kind = &self.kind[c];
         let vol = &self.base[c].vol;
+        let fixd = self.base[c].fixed_diag;
         let u = &self.u[c];
         let uo = &self.u_old[c];
         let nl = &self.nl[c];
@@ -1103,7 +1232,7 @@ impl FluidSolver {
                     let idx = fd.idx(i, j, k);
                     let kd = kind[idx];
                     if kd == BC_FIXED || kd == SOLID {
-                        out[l] = u[idx];
+                        out[l] = fixd * u[idx];
                         continue;
                     }
                     let v = vol[idx];
@@ -1135,8 +1264,37 @@ impl FluidSolver {
                 .enumerate()
                 .for_each(|(k, o)| plane(k, o));
         }
-        for &(idx, v) in &self.bc_rhs[c] {
-            rhs[idx] += v;
+        for &(idx, g, k) in &self.fixed_links[c] {
+            rhs[idx] += k * self.u[c][g];
+        }
+        for &(idx, _, k, v) in &self.wall_links[c] {
+            rhs[idx] += k * v;
+        }
+    }
+
+    /// Gives cells that just became part of the fluid (uncovered by a moving body) the mean
+    /// pressure of their fluid neighbours, so the next pressure gradient has no spike.
+    fn fill_new_pressure_cells(&mut self, was_active: &[bool]) {
+        let n = self.p.len();
+        for i in 0..n {
+            if self.pst.active[i] && !was_active[i] {
+                let mut s = 0.0;
+                let mut k = 0.0;
+                for d in 0..3 {
+                    for j in [self.pst.up(i, d), self.pst.down(i, d)]
+                        .into_iter()
+                        .flatten()
+                    {
+                        if was_active[j] {
+                            s += self.p[j];
+                            k += 1.0;
+                        }
+                    }
+                }
+                self.p[i] = if k > 0.0 { s / k } else { 0.0 };
+            } else if !self.pst.active[i] {
+                self.p[i] = 0.0;
+            }
         }
     }
 
@@ -1198,7 +1356,7 @@ impl FluidSolver {
                     for i in 0..nx {
                         let idx = fd.idx(i, j, k);
                         let kd = kind[idx];
-                        if kd == BC_FIXED || kd == SOLID {
+                        if kd != UNKNOWN {
                             continue;
                         }
                         let (lo, hi) = Self::face_cells(&layout, c, [i, j, k]);
@@ -1324,19 +1482,18 @@ impl FluidSolver {
         Ok(q)
     }
 
-    /// True if `x` is inside a static wall or an immersed body.
-    fn point_in_solid(&self, x: DVec3) -> bool {
-        if let Some(w) = &self.walls {
-            if w.signed_distance(x) < 0.0 {
-                return true;
-            }
-        }
-        self.ib.contains(&self.layout, x)
+    /// Signed distance to the nearest static wall or immersed body (> 0 in the fluid).
+    fn solid_distance(&self, x: DVec3) -> f64 {
+        let w = self
+            .walls
+            .as_ref()
+            .map_or(f64::INFINITY, |w| w.signed_distance(x));
+        w.min(self.ib.distance(&self.layout, x))
     }
 
     /// Pressure (Pa) at a point: trilinear interpolation of the cell-centre values when all
-    /// eight neighbours are fluid, otherwise a least-squares linear fit over the fluid cells
-    /// within two cells (extrapolates to a wall or body surface).
+    /// eight neighbours are fluid, otherwise a weighted least-squares quadratic fit over the
+    /// fluid cells within 3.2 cells (extrapolates to a wall or body surface).
     pub fn pressure_at(&self, x: DVec3) -> Result<f64> {
         let g = self.layout.grid;
         let h = g.spacing;
@@ -1368,7 +1525,7 @@ impl FluidSolver {
         };
         let usable = |idx: usize| -> bool {
             let [i, j, k] = cd.ijk(idx);
-            self.pst.active[idx] && !self.point_in_solid(g.cell_centre(i, j, k))
+            self.pst.active[idx] && self.solid_distance(g.cell_centre(i, j, k)) > 0.0
         };
         // Trilinear.
         let mut val = 0.0;
@@ -1396,13 +1553,14 @@ impl FluidSolver {
         if ok {
             return Ok(val);
         }
-        // Least-squares linear fit over usable cells within 2 cells.
+        // Weighted least-squares quadratic fit over usable cells within 3.2 cells.
         let dims: Vec<usize> = (0..3).filter(|&a| cd.n[a] > 1).collect();
-        let m = dims.len() + 1;
-        let mut ata = [[0.0f64; 4]; 4];
-        let mut atb = [0.0f64; 4];
+        let nd = dims.len();
+        let m = 1 + nd + nd * (nd + 1) / 2;
+        let mut ata = [[0.0f64; 10]; 10];
+        let mut atb = [0.0f64; 10];
         let mut count = 0;
-        let r = 2i64;
+        let r = 3i64;
         for dz in -r..=r + 1 {
             for dy in -r..=r + 1 {
                 for dx in -r..=r + 1 {
@@ -1414,12 +1572,21 @@ impl FluidSolver {
                     let [i, j, k] = cd.ijk(c);
                     let xc = g.cell_centre(i, j, k);
                     let dxv = self.layout.min_image(xc, x) / h;
-                    if dxv.length() > 2.6 {
+                    if dxv.length() > 3.2 {
                         continue;
                     }
-                    let mut row = [1.0, 0.0, 0.0, 0.0];
-                    for (t, &a) in dims.iter().enumerate() {
-                        row[t + 1] = dxv[a];
+                    let mut row = [0.0f64; 10];
+                    row[0] = 1.0;
+                    let mut t = 1;
+                    for &a in &dims {
+                        row[t] = dxv[a];
+                        t += 1;
+                    }
+                    for (ia, &a) in dims.iter().enumerate() {
+                        for &b in &dims[ia..] {
+                            row[t] = dxv[a] * dxv[b];
+                            t += 1;
+                        }
                     }
                     let wgt = 1.0 / (1.0 + dxv.length_squared());
                     for p in 0..m {
@@ -1432,17 +1599,22 @@ impl FluidSolver {
                 }
             }
         }
-        if count < m + 1 {
+        if count < 2 * m {
             return Err(FluidError::InvalidQuery {
                 query: "pressure_at",
                 point: x.to_array(),
                 reason: "not enough fluid cells near the point",
             });
         }
-        // Solve the small SPD system by Gaussian elimination.
+        // Gaussian elimination with partial pivoting.
         let mut a = ata;
         let mut b = atb;
         for p in 0..m {
+            let piv_row = (p..m)
+                .max_by(|&u, &v| a[u][p].abs().total_cmp(&a[v][p].abs()))
+                .unwrap_or(p);
+            a.swap(p, piv_row);
+            b.swap(p, piv_row);
             let piv = a[p][p];
             if piv.abs() < 1e-12 {
                 return Err(FluidError::InvalidQuery {
@@ -1459,7 +1631,7 @@ impl FluidSolver {
                 b[q] -= f * b[p];
             }
         }
-        let mut sol = [0.0; 4];
+        let mut sol = [0.0; 10];
         for p in (0..m).rev() {
             let mut v = b[p];
             for q in p + 1..m {

@@ -38,8 +38,11 @@ pub struct Stencil {
     pub vol: Vec<f64>,
     /// Mass coefficient (`a0/Δt` for the momentum systems).
     pub shift: f64,
-    /// True for real unknowns, false for identity rows.
+    /// True for real unknowns, false for fixed (scaled identity) rows.
     pub active: Vec<bool>,
+    /// Diagonal of fixed rows (`fixed_diag · x = fixed_diag · value`), chosen of the order
+    /// of the active diagonal so that residual norms are not dominated by fixed rows.
+    pub fixed_diag: f64,
     zero_row: Vec<f64>,
 }
 
@@ -85,6 +88,7 @@ impl Stencil {
             vol: vec![0.0; n],
             shift: 0.0,
             active: vec![false; n],
+            fixed_diag: 1.0,
             zero_row: vec![0.0; dims.n[0]],
         }
     }

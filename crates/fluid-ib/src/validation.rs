@@ -8,6 +8,7 @@
 use crate::bc::{BoundaryConditions, FaceBc, duct_flow_rate};
 use crate::error::Result;
 use crate::grid::{BoxFace, Grid};
+use crate::ib::SphereKinematics;
 use crate::linsolve::SolverKind;
 use crate::solver::{FluidProperties, FluidSolver, Numerics};
 use geometry::{FreeSide, Shape};
@@ -426,10 +427,639 @@ pub fn c7_taylor_green() -> Vec<Check> {
     }
 }
 
+/// Result of the Schäfer–Turek 2D-1 run.
+#[derive(Debug, Clone, Copy)]
+pub struct CylinderResult {
+    /// Drag coefficient `2F_D/(ρŪ²D)`.
+    pub c_d: f64,
+    /// Lift coefficient `2F_L/(ρŪ²D)`.
+    pub c_l: f64,
+    /// Pressure difference p(0.15, 0.2) − p(0.25, 0.2) (Pa).
+    pub dp: f64,
+    /// Steps run.
+    pub steps: usize,
+}
+
+/// C3: Schäfer & Turek (1996) 2D-1, Re = 20: channel 2.2 × 0.41 (one periodic cell in z),
+/// parabolic inflow `4U_m y(H−y)/H²` with U_m = 0.3, zero-pressure outflow, cylinder
+/// D = 0.1 at (0.2, 0.2) as a static immersed body (shared `Shape::Cylinder`), ρ = 1,
+/// ν = 1e-3; `ny` cells across the height. Starts from the projected Poiseuille field and
+/// runs until c_D changes by less than 1e-5 per 10 steps.
+pub fn c3_cylinder_at(ny: usize) -> Result<CylinderResult> {
+    let hgt = 0.41;
+    let h = hgt / ny as f64;
+    let nx = (2.2 / h).round() as usize;
+    let grid = Grid::new(DVec3::ZERO, [nx, ny, 1], h)?;
+    let um = 0.3;
+    let bc = BoundaryConditions::walls()
+        .periodic(2)
+        .with(
+            BoxFace::XMin,
+            FaceBc::Inflow(crate::bc::InflowProfile::Parabolic { max_speed: um }),
+        )
+        .with(BoxFace::XMax, FaceBc::Pressure { pressure: 0.0 });
+    let cyl = Shape::Cylinder {
+        start: DVec3::new(0.2, 0.2, -1.0),
+        end: DVec3::new(0.2, 0.2, 1.0),
+        radius: 0.05,
+        free: FreeSide::Outside,
+    };
+    let mut s = FluidSolver::builder()
+        .grid(grid)
+        .fluid(FluidProperties::new(1.0, 1e-3))
+        .boundary_conditions(bc)
+        .immersed_static("cylinder", cyl.clone())
+        .build()?;
+    s.set_velocity(|x| {
+        let inside = cyl.signed_distance(x) < 0.0;
+        let u = if inside {
+            0.0
+        } else {
+            4.0 * um * x.y * (hgt - x.y) / (hgt * hgt)
+        };
+        DVec3::new(u, 0.0, 0.0)
+    });
+    s.project()?;
+    let dt = 0.4 * h / um;
+    let ubar = 0.2;
+    let d = 0.1;
+    let coef = 2.0 / (ubar * ubar * d * h);
+    let mut last = f64::NAN;
+    let mut steps = 0;
+    let mut cd = 0.0;
+    let mut cl = 0.0;
+    while steps < 20_000 {
+        s.advance(dt, &[])?;
+        steps += 1;
+        let f = s.immersed_loads()[0].1.force;
+        cd = f.x * coef;
+        cl = f.y * coef;
+        if steps % 10 == 0 {
+            if (cd - last).abs() < 1e-5 * cd.abs() {
+                break;
+            }
+            last = cd;
+        }
+    }
+    let dp = s.pressure_drop(
+        DVec3::new(0.15, 0.2, 0.5 * h),
+        DVec3::new(0.25, 0.2, 0.5 * h),
+    )?;
+    Ok(CylinderResult {
+        c_d: cd,
+        c_l: cl,
+        dp,
+        steps,
+    })
+}
+
+/// C3 rows at `ny` cells across the channel: c_D (2 %), Δp (2 %), and c_L reported with an
+/// absolute tolerance of 0.01 (its reference 0.0106 is at the level of the discretisation
+/// error of a non-body-fitted grid).
+pub fn c3_cylinder_checks(ny: usize) -> Vec<Check> {
+    let case = format!(
+        "C3 Schäfer–Turek 2D-1 (D/h = {:.0})",
+        0.1 * ny as f64 / 0.41
+    );
+    match c3_cylinder_at(ny) {
+        Ok(r) => vec![
+            Check::new(
+                case.clone(),
+                "drag coefficient c_D",
+                5.5795,
+                r.c_d,
+                Tolerance::Relative(0.02),
+            ),
+            Check::new(
+                case.clone(),
+                "pressure difference Δp (Pa)",
+                0.11752,
+                r.dp,
+                Tolerance::Relative(0.02),
+            ),
+            Check::new(
+                case,
+                "lift coefficient c_L",
+                0.010619,
+                r.c_l,
+                Tolerance::Absolute(0.01),
+            ),
+        ],
+        Err(e) => vec![Check::new(
+            case,
+            format!("run failed: {e}"),
+            5.5795,
+            f64::NAN,
+            Tolerance::Relative(0.02),
+        )],
+    }
+}
+
+/// C3 at D/h = 20 (82 cells across the channel).
+pub fn c3_cylinder() -> Vec<Check> {
+    c3_cylinder_checks(82)
+}
+
+/// Velocity at `x` of a point force `f` (force on the fluid) at `x0` above a no-slip wall
+/// `y = 0` in Stokes flow (Blake, Proc. Camb. Phil. Soc. 70 (1971) 303: Stokeslet, image
+/// Stokeslet, Stokes doublet and source doublet), viscosity `mu`.
+pub fn blake_velocity(x: DVec3, x0: DVec3, f: DVec3, mu: f64) -> DVec3 {
+    let n = 1usize;
+    let hh = x0.y;
+    let r = x - x0;
+    let mut xs = x0;
+    xs.y = -hh;
+    let rr = x - xs;
+    let rl = r.length();
+    let rrl = rr.length();
+    let g = |v: DVec3, l: f64, i: usize, j: usize| -> f64 {
+        (if i == j { 1.0 } else { 0.0 }) / l + v[i] * v[j] / (l * l * l)
+    };
+    let mut u = DVec3::ZERO;
+    let r3 = rrl.powi(3);
+    let r5 = rrl.powi(5);
+    for i in 0..3 {
+        let mut s = 0.0;
+        for j in 0..3 {
+            if f[j] == 0.0 {
+                continue;
+            }
+            let k = j; // M is diagonal: ∂/∂R_j with sign +1 (parallel) or −1 (normal).
+            let m = if j == n { -1.0 } else { 1.0 };
+            let dik = if i == k { 1.0 } else { 0.0 };
+            let din = if i == n { 1.0 } else { 0.0 };
+            let dnk = if n == k { 1.0 } else { 0.0 };
+            let dphi = hh * (dik / r3 - 3.0 * rr[i] * rr[k] / r5) + din * rr[k] / r3
+                - (dik * rr[n] + rr[i] * dnk) / r3
+                + 3.0 * rr[i] * rr[n] * rr[k] / r5;
+            s += f[j] * (g(r, rl, i, j) - g(rr, rrl, i, j) + 2.0 * hh * m * dphi);
+        }
+        u[i] = s / (8.0 * std::f64::consts::PI * mu);
+    }
+    u
+}
+
+/// Far field of a sphere of radius `a` translating near the wall `y = 0` with force `f` on
+/// the fluid: `(1 + a²/6 ∇₀²)` applied to the Blake solution (Stokeslet plus the degenerate
+/// quadrupole of a rigid sphere; ∇₀² with respect to the source point by central
+/// differences).
+pub fn blake_sphere_far_field(x: DVec3, x0: DVec3, f: DVec3, mu: f64, a: f64) -> DVec3 {
+    let d = 0.05 * a;
+    let c = blake_velocity(x, x0, f, mu);
+    let mut lap = DVec3::ZERO;
+    for k in 0..3 {
+        let mut e = DVec3::ZERO;
+        e[k] = d;
+        lap += blake_velocity(x, x0 + e, f, mu) + blake_velocity(x, x0 - e, f, mu) - 2.0 * c;
+    }
+    c + a * a / 6.0 * lap / (d * d)
+}
+
+/// Faxén's drag factor for a sphere translating parallel to one plane wall, λ = a/h
+/// (REFERENCES.md C6).
+pub fn faxen_factor(lambda: f64) -> f64 {
+    1.0 / (1.0 - 9.0 / 16.0 * lambda + lambda.powi(3) / 8.0
+        - 45.0 / 256.0 * lambda.powi(4)
+        - lambda.powi(5) / 16.0)
+}
+
+/// Result of the wall-drag run.
+#[derive(Debug, Clone, Copy)]
+pub struct WallDragResult {
+    /// Measured drag factor K = F/(6πμaU).
+    pub k: f64,
+    /// Steps.
+    pub steps: usize,
+}
+
+/// C6: sphere of radius `a = a_h · h` translating at U parallel to the no-slip wall `y = 0`
+/// at centre height a/λ (quasi-steady Stokes). The box extends `half_width · a` to both sides
+/// and `top · a` above the sphere; its five outer faces carry the far field of the computed
+/// force (Blake's image system plus the sphere's degenerate quadrupole), updated every step,
+/// which removes the O(a/L) confinement of a finite box.
+pub fn c6_wall_drag_at(lambda: f64, a_h: f64, half_width: f64, top: f64) -> Result<WallDragResult> {
+    let h = 1e-6;
+    let a = a_h * h;
+    let hw = a / lambda;
+    let nxz = (2.0 * half_width * a / h).round() as usize;
+    let ny = ((hw + top * a) / h).round() as usize;
+    let grid = Grid::new(DVec3::ZERO, [nxz, ny, nxz], h)?;
+    let rho = 1000.0;
+    let nu = 1e-6;
+    let mu = rho * nu;
+    let mut s = FluidSolver::builder()
+        .grid(grid)
+        .fluid(FluidProperties::new(rho, nu))
+        .numerics(Numerics {
+            advection: false,
+            ..Numerics::default()
+        })
+        .build()?;
+    let l = grid.lengths();
+    let centre = DVec3::new(0.5 * l.x + 0.17 * h, hw, 0.5 * l.z + 0.31 * h);
+    let uvel = 1e-6;
+    let mut sp = SphereKinematics::at_rest(centre, a);
+    sp.velocity = DVec3::new(uvel, 0.0, 0.0);
+    let f0 = 6.0 * std::f64::consts::PI * mu * a * uvel;
+    let mut f = DVec3::new(f0, 0.0, 0.0);
+    let dt = 1e4 * h * h / nu;
+    let mut last = f64::NAN;
+    let mut steps = 0;
+    let mut k = 0.0;
+    while steps < 150 {
+        for face in [
+            BoxFace::XMin,
+            BoxFace::XMax,
+            BoxFace::YMax,
+            BoxFace::ZMin,
+            BoxFace::ZMax,
+        ] {
+            s.set_face_velocity(face, |x| blake_sphere_far_field(x, centre, f, mu, a))?;
+        }
+        s.advance(dt, &[sp])?;
+        steps += 1;
+        f = -s.loads()[0].force;
+        k = f.x / f0;
+        if (k - last).abs() < 2e-6 * k {
+            break;
+        }
+        last = k;
+    }
+    Ok(WallDragResult { k, steps })
+}
+
+/// Zick & Homsy (1982) drag factors of a simple-cubic array (REFERENCES.md C4).
+pub const ZICK_HOMSY: [(f64, f64); 2] = [(0.064, 2.810), (0.216, 7.442)];
+
+/// Result of the periodic-array run.
+#[derive(Debug, Clone, Copy)]
+pub struct ArrayResult {
+    /// Drag factor K = F/(6πμaU) with F = ρ g L³ (total force per sphere) and U the
+    /// superficial velocity (flow rate / L²).
+    pub k: f64,
+    /// Hydrodynamic force reported on the sphere divided by ρ g L³ (momentum balance).
+    pub force_balance: f64,
+    /// Sphere radius in cells.
+    pub a_h: f64,
+    /// Steps.
+    pub steps: usize,
+}
+
+/// C4: fixed sphere in a periodic cube of `n` cells at solid fraction `c`, Stokes flow driven
+/// by a body force (a mean pressure gradient); `offset` shifts the sphere from the cell
+/// centre by a fraction of a cell.
+pub fn c4_periodic_array_at(n: usize, c: f64, offset: DVec3) -> Result<ArrayResult> {
+    let h = 1e-6;
+    let l = n as f64 * h;
+    let a = l * (3.0 * c / (4.0 * std::f64::consts::PI)).powf(1.0 / 3.0);
+    let grid = Grid::new(DVec3::ZERO, [n, n, n], h)?;
+    let bc = BoundaryConditions::walls()
+        .periodic(0)
+        .periodic(1)
+        .periodic(2);
+    let rho = 1000.0;
+    let nu = 1e-6;
+    let mut fl = FluidProperties::new(rho, nu);
+    let g = 1.0;
+    fl.body_acceleration = DVec3::new(g, 0.0, 0.0);
+    let mut s = FluidSolver::builder()
+        .grid(grid)
+        .fluid(fl)
+        .boundary_conditions(bc)
+        .numerics(Numerics {
+            advection: false,
+            ..Numerics::default()
+        })
+        .build()?;
+    let sp = SphereKinematics::at_rest(DVec3::splat(0.5 * l) + offset * h, a);
+    let dt = 100.0 * l * l / nu;
+    let ftot = rho * g * l * l * l;
+    let mu = rho * nu;
+    let mut last = f64::NAN;
+    let mut steps = 0;
+    let mut k = 0.0;
+    let mut fb = 0.0;
+    while steps < 100 {
+        s.advance(dt, &[sp])?;
+        steps += 1;
+        let uu = s.flow_rate(0, 0.0)? / (l * l);
+        k = ftot / (6.0 * std::f64::consts::PI * mu * a * uu);
+        fb = s.loads()[0].force.x / ftot;
+        if (k - last).abs() < 2e-6 * k {
+            break;
+        }
+        last = k;
+    }
+    Ok(ArrayResult {
+        k,
+        force_balance: fb,
+        a_h: a / h,
+        steps,
+    })
+}
+
+/// C4 rows: K at c = 0.064 (34³, d/h = 16.9) and c = 0.216 (22³, d/h = 16.4) within 3 %,
+/// and the force on the sphere equal to the applied ρgL³ (momentum balance, 1e-3).
+pub fn c4_periodic_array() -> Vec<Check> {
+    let mut v = Vec::new();
+    for (c, kref) in ZICK_HOMSY {
+        let n = if c < 0.1 { 34 } else { 22 };
+        let case = format!("C4 Zick–Homsy periodic array c={c}");
+        match c4_periodic_array_at(n, c, DVec3::new(0.13, 0.29, 0.41)) {
+            Ok(r) => {
+                v.push(Check::new(
+                    case.clone(),
+                    format!("drag factor K (d/h = {:.1})", 2.0 * r.a_h),
+                    kref,
+                    r.k,
+                    Tolerance::Relative(0.03),
+                ));
+                v.push(Check::new(
+                    case,
+                    "sphere force / ρgL³",
+                    1.0,
+                    r.force_balance,
+                    Tolerance::Relative(1e-3),
+                ));
+            }
+            Err(e) => v.push(Check::new(
+                case,
+                format!("run failed: {e}"),
+                kref,
+                f64::NAN,
+                Tolerance::Relative(0.03),
+            )),
+        }
+    }
+    v
+}
+
+/// Smoothness (issue 3): drag factor of the c = 0.216 array with the sphere shifted by
+/// 0, ¼, ½, ¾ of a cell along x and by ½ cell along the diagonal; returns
+/// `(max K / min K − 1, the K values)`.
+pub fn smoothness_offsets_at(n: usize) -> Result<(f64, Vec<f64>)> {
+    let mut ks = Vec::new();
+    for off in [
+        DVec3::ZERO,
+        DVec3::new(0.25, 0.0, 0.0),
+        DVec3::new(0.5, 0.0, 0.0),
+        DVec3::new(0.75, 0.0, 0.0),
+        DVec3::splat(0.5),
+    ] {
+        ks.push(c4_periodic_array_at(n, 0.216, off)?.k);
+    }
+    let mx = ks.iter().cloned().fold(f64::MIN, f64::max);
+    let mn = ks.iter().cloned().fold(f64::MAX, f64::min);
+    Ok((mx / mn - 1.0, ks))
+}
+
+/// Smoothness of the force history of a sphere moving 0.1 h per step across three cells
+/// parallel to a wall (λ = 0.4, a = 4h, far-field box): returns `(max |K − mean|/mean,
+/// max |K_{n+1} − K_n|/mean)` over the moving steps.
+pub fn smoothness_moving() -> Result<(f64, f64)> {
+    let lambda: f64 = 0.4;
+    let a_h: f64 = 4.0;
+    let h: f64 = 1e-6;
+    let a = a_h * h;
+    let hw = a / lambda;
+    let nxz = (8.0 * a / h).round() as usize + 3;
+    let ny = ((hw + 4.0 * a) / h).round() as usize;
+    let grid = Grid::new(DVec3::ZERO, [nxz, ny, nxz], h)?;
+    let rho = 1000.0;
+    let nu = 1e-6;
+    let mu = rho * nu;
+    let mut s = FluidSolver::builder()
+        .grid(grid)
+        .fluid(FluidProperties::new(rho, nu))
+        .numerics(Numerics {
+            advection: false,
+            ..Numerics::default()
+        })
+        .build()?;
+    let l = grid.lengths();
+    let start = DVec3::new(0.5 * l.x - 1.5 * h, hw, 0.5 * l.z + 0.31 * h);
+    let uvel = 1e-6;
+    let f0 = 6.0 * std::f64::consts::PI * mu * a * uvel;
+    let mut f = DVec3::new(f0 * faxen_factor(lambda), 0.0, 0.0);
+    let mut sp = SphereKinematics::at_rest(start, a);
+    sp.velocity = DVec3::new(uvel, 0.0, 0.0);
+    let mut ks = Vec::new();
+    let dt_rest = 1e4 * h * h / nu;
+    let dt_move = 0.1 * h / uvel;
+    for step in 0..100 {
+        let moving = step >= 70;
+        if moving {
+            sp.position.x += uvel * dt_move;
+        }
+        let centre = sp.position;
+        for face in [
+            BoxFace::XMin,
+            BoxFace::XMax,
+            BoxFace::YMax,
+            BoxFace::ZMin,
+            BoxFace::ZMax,
+        ] {
+            s.set_face_velocity(face, |x| blake_sphere_far_field(x, centre, f, mu, a))?;
+        }
+        s.advance(if moving { dt_move } else { dt_rest }, &[sp])?;
+        f = -s.loads()[0].force;
+        if moving {
+            ks.push(f.x / f0);
+        }
+    }
+    let mean = ks.iter().sum::<f64>() / ks.len() as f64;
+    let dev = ks
+        .iter()
+        .map(|k| (k - mean).abs() / mean)
+        .fold(0.0, f64::max);
+    let jump = ks
+        .windows(2)
+        .map(|w| (w[1] - w[0]).abs() / mean)
+        .fold(0.0, f64::max);
+    Ok((dev, jump))
+}
+
+/// Smoothness rows: static offsets (< 1 %) and the moving-sphere force history (< 1 %).
+pub fn smoothness() -> Vec<Check> {
+    let mut v = Vec::new();
+    let case = "IB smoothness (sphere shifted by fractions of a cell)";
+    match smoothness_offsets_at(22) {
+        Ok((d, _)) => v.push(Check::new(
+            case,
+            "max K / min K − 1 over 5 sub-cell offsets",
+            0.01,
+            d,
+            Tolerance::AtMost,
+        )),
+        Err(e) => v.push(Check::new(
+            case,
+            format!("run failed: {e}"),
+            0.01,
+            f64::NAN,
+            Tolerance::AtMost,
+        )),
+    }
+    let case = "IB smoothness (sphere moving across cells)";
+    match smoothness_moving() {
+        Ok((dev, jump)) => {
+            v.push(Check::new(
+                case,
+                "max |K − mean| / mean while moving 3 cells",
+                0.01,
+                dev,
+                Tolerance::AtMost,
+            ));
+            v.push(Check::new(
+                case,
+                "max step-to-step |ΔK| / mean",
+                0.01,
+                jump,
+                Tolerance::AtMost,
+            ));
+        }
+        Err(e) => v.push(Check::new(
+            case,
+            format!("run failed: {e}"),
+            0.01,
+            f64::NAN,
+            Tolerance::AtMost,
+        )),
+    }
+    v
+}
+
+/// C6 rows: K/K_Faxén at λ = 0.2 and 0.4 (a = 5h, box ±4a laterally and 4a above the
+/// sphere, far-field boundaries) within 5 %.
+pub fn c6_wall_drag() -> Vec<Check> {
+    let mut v = Vec::new();
+    for lam in [0.2, 0.4] {
+        let case = format!("C6 sphere parallel to a wall λ={lam}");
+        match c6_wall_drag_at(lam, 5.0, 4.0, 4.0) {
+            Ok(r) => v.push(Check::new(
+                case,
+                "drag factor F/(6πμaU)",
+                faxen_factor(lam),
+                r.k,
+                Tolerance::Relative(0.05),
+            )),
+            Err(e) => v.push(Check::new(
+                case,
+                format!("run failed: {e}"),
+                faxen_factor(lam),
+                f64::NAN,
+                Tolerance::Relative(0.05),
+            )),
+        }
+    }
+    v
+}
+
+/// Result of the rotating-sphere run.
+#[derive(Debug, Clone, Copy)]
+pub struct RotationResult {
+    /// Torque on the sphere about the rotation axis divided by −8πμa³Ω.
+    pub ratio: f64,
+    /// Largest force component / (6πμa·Ωa) (must vanish by symmetry).
+    pub force_ratio: f64,
+    /// Steps.
+    pub steps: usize,
+}
+
+/// C5: sphere of radius `a = a_h h` rotating at Ω about z in an unbounded fluid (Stokes),
+/// emulated by a cube of side `box_a · a` whose faces carry the rotlet far field
+/// `u = T × r/(8πμ r³)` of the computed torque T (exact outside a rotating sphere).
+pub fn c5_rotating_sphere_at(a_h: f64, box_a: f64) -> Result<RotationResult> {
+    let h = 1e-6;
+    let a = a_h * h;
+    let n = (box_a * a / h).round() as usize;
+    let grid = Grid::new(DVec3::ZERO, [n, n, n], h)?;
+    let rho = 1000.0;
+    let nu = 1e-6;
+    let mu = rho * nu;
+    let mut s = FluidSolver::builder()
+        .grid(grid)
+        .fluid(FluidProperties::new(rho, nu))
+        .numerics(Numerics {
+            advection: false,
+            ..Numerics::default()
+        })
+        .build()?;
+    let l = grid.lengths();
+    let centre = 0.5 * l + DVec3::new(0.13, 0.29, 0.41) * h;
+    let om = 1.0;
+    let mut sp = SphereKinematics::at_rest(centre, a);
+    sp.angular_velocity = DVec3::new(0.0, 0.0, om);
+    let t0 = 8.0 * std::f64::consts::PI * mu * a.powi(3) * om;
+    let mut tq = DVec3::new(0.0, 0.0, t0);
+    let dt = 1e4 * h * h / nu;
+    let mut last = f64::NAN;
+    let mut steps = 0;
+    let mut ratio = 0.0;
+    let mut fr = 0.0;
+    while steps < 100 {
+        for face in BoxFace::ALL {
+            s.set_face_velocity(face, |x| {
+                let r = x - centre;
+                tq.cross(r) / (8.0 * std::f64::consts::PI * mu * r.length().powi(3))
+            })?;
+        }
+        s.advance(dt, &[sp])?;
+        steps += 1;
+        let ld = s.loads()[0];
+        tq = -ld.torque;
+        ratio = -ld.torque.z / t0;
+        fr = ld.force.abs().max_element() / (6.0 * std::f64::consts::PI * mu * a * om * a);
+        if (ratio - last).abs() < 2e-6 * ratio {
+            break;
+        }
+        last = ratio;
+    }
+    Ok(RotationResult {
+        ratio,
+        force_ratio: fr,
+        steps,
+    })
+}
+
+/// C5 rows (a = 6h, box 6a): torque / (8πμa³Ω) within 5 %, net force below 1e-3 of 6πμa²Ω.
+pub fn c5_rotating_sphere() -> Vec<Check> {
+    let case = "C5 rotating sphere (a = 6h)";
+    match c5_rotating_sphere_at(6.0, 6.0) {
+        Ok(r) => vec![
+            Check::new(
+                case,
+                "torque / (8πμa³Ω)",
+                1.0,
+                r.ratio,
+                Tolerance::Relative(0.05),
+            ),
+            Check::new(
+                case,
+                "|force| / (6πμa²Ω)",
+                1e-3,
+                r.force_ratio,
+                Tolerance::AtMost,
+            ),
+        ],
+        Err(e) => vec![Check::new(
+            case,
+            format!("run failed: {e}"),
+            1.0,
+            f64::NAN,
+            Tolerance::Relative(0.05),
+        )],
+    }
+}
+
 /// Every fluid validation case at its reference resolution (for `cargo xtask validate`).
 pub fn all() -> Vec<Check> {
     let mut v = c1_duct();
     v.extend(c2_cavity());
+    v.extend(c3_cylinder());
+    v.extend(c4_periodic_array());
+    v.extend(c5_rotating_sphere());
+    v.extend(c6_wall_drag());
+    v.extend(smoothness());
     v.extend(c7_taylor_green());
     v
 }
