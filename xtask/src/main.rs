@@ -56,7 +56,7 @@ fn main() -> ExitCode {
             scenario,
             out,
             quiet,
-        } => xtask::run::run(scenario.as_deref(), out, quiet),
+        } => xtask::run::run(scenario.as_deref(), out, quiet).map(|_| ()),
         Cmd::Check { scenario } => xtask::run::check(scenario.as_deref()),
         Cmd::Validate { only } => match xtask::validate::run(&root, only.as_deref()) {
             Ok(checks) => {

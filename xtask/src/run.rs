@@ -351,8 +351,9 @@ pub struct Summary {
     pub timestep: TimeStepReport,
 }
 
-/// `cargo xtask run`.
-pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Result<()> {
+/// `cargo xtask run`: runs the scenario, prints the tables, writes `summary.json` and returns
+/// the summary (an unstable stop is an error, after the summary is written).
+pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Result<Summary> {
     let l = load(path)?;
     let inp = dem_inputs(&l)?;
     let mut sys = DemSystem::new(inp.config.clone(), inp.materials.clone(), &inp.rods, &[])
@@ -498,7 +499,7 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
     if let Some(d) = status.1 {
         anyhow::bail!("run unstable: {d}");
     }
-    Ok(())
+    Ok(summary)
 }
 
 /// `cargo xtask bench dem|fluid`.
