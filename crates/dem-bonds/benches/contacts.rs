@@ -4,13 +4,9 @@
 //! threads.
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-#[allow(unused_imports)]
-use dem_bonds::{contacts, error, material, neighbor, rod, spheres, system};
 use glam::DVec3;
 
-#[allow(dead_code)]
-#[path = "../src/bench_cases.rs"]
-mod bench_cases;
+use dem_bonds::bench_cases;
 
 const STEPS: u64 = 50;
 

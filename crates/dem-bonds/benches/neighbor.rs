@@ -1,12 +1,8 @@
 //! Neighbour-list build time at N = 1e3, 1e4, 1e5 (DESIGN §3: O(N)); one thread.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-#[allow(unused_imports)]
-use dem_bonds::{contacts, error, material, neighbor, rod, spheres, system};
 
-#[allow(dead_code)]
-#[path = "../src/bench_cases.rs"]
-mod bench_cases;
+use dem_bonds::bench_cases;
 
 fn neighbor_build(c: &mut Criterion) {
     let pool = rayon::ThreadPoolBuilder::new()
@@ -19,7 +15,7 @@ fn neighbor_build(c: &mut Criterion) {
         let (x, r, id) = bench_cases::neighbor_pack(n, 1);
         let side = bench_cases::neighbor_pack_side(n);
         let walls = bench_cases::open_box(side, side);
-        let mut nl = neighbor::NeighborList::new(bench_cases::DECK_SKIN);
+        let mut nl = dem_bonds::neighbor::NeighborList::new(bench_cases::DECK_SKIN);
         nl.build(&x, &r, &id, &walls);
         eprintln!(
             "neighbor_build N = {n}: {} pairs ({:.2} per sphere), {} wall candidates",

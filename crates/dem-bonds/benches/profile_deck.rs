@@ -2,13 +2,9 @@
 //! for `RODFLOW_STEPS` steps (default 2000) on `RODFLOW_THREADS` threads (default 1) and prints
 //! sphere-steps per second (wall and CPU time), for `perf record` / `valgrind --tool=callgrind`.
 
-#[allow(unused_imports)]
-use dem_bonds::{contacts, error, material, neighbor, rod, spheres, system};
 use glam::DVec3;
 
-#[allow(dead_code)]
-#[path = "../src/bench_cases.rs"]
-mod bench_cases;
+use dem_bonds::bench_cases;
 
 fn env(name: &str, default: u64) -> u64 {
     std::env::var(name)
@@ -95,7 +91,7 @@ fn main() {
             .map(|&k| k as usize)
             .collect();
         let p = |v: &Vec<DVec3>| order.iter().map(|&k| v[k]).collect::<Vec<_>>();
-        let sorted = spheres::Spheres {
+        let sorted = dem_bonds::spheres::Spheres {
             id: order.iter().map(|&k| s.id[k]).collect(),
             rod: order.iter().map(|&k| s.rod[k]).collect(),
             material: order.iter().map(|&k| s.material[k]).collect(),

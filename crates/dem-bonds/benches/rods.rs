@@ -3,12 +3,8 @@
 //! threads (DESIGN §6). Measured after `WARMUP` steps, when the layers are in contact.
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-#[allow(unused_imports)]
-use dem_bonds::{contacts, error, material, neighbor, rod, spheres, system};
 
-#[allow(dead_code)]
-#[path = "../src/bench_cases.rs"]
-mod bench_cases;
+use dem_bonds::bench_cases;
 
 const STEPS: u64 = 50;
 const WARMUP: u64 = 2000;

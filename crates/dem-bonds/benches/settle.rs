@@ -7,12 +7,8 @@
 //! cannot be cached across runs (the contact-only `contacts` bench caches its own).
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-#[allow(unused_imports)]
-use dem_bonds::{contacts, error, material, neighbor, rod, spheres, system};
 
-#[allow(dead_code)]
-#[path = "../src/bench_cases.rs"]
-mod bench_cases;
+use dem_bonds::bench_cases;
 
 const STEPS: u64 = 50;
 

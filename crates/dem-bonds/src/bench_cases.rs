@@ -560,3 +560,93 @@ pub fn settled_deck_contacts(
     }
     (s, model)
 }
+
+/// One benchmark figure: the case, the thread count and the rate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchFigure {
+    /// Case name (`settle`, `rods`, `contacts`).
+    pub case: &'static str,
+    /// Rayon threads.
+    pub threads: usize,
+    /// Spheres in the case.
+    pub spheres: usize,
+    /// Steps timed.
+    pub steps: u64,
+    /// Sphere-steps per second (wall clock).
+    pub sphere_steps_per_second: f64,
+}
+
+/// The anchor deck settled by `DemSystem` (`settle_steps`, 20000 as the deck), then `steps`
+/// steps timed on each thread count (each from the same settled state).
+pub fn settle_figures(
+    settle_steps: u64,
+    steps: u64,
+    threads: &[usize],
+) -> Result<Vec<BenchFigure>, BenchError> {
+    let sys = settled_deck(DECK_SPHERES, settle_steps)?;
+    time_system("settle", &sys, steps, threads)
+}
+
+/// 1000 rods × 20 spheres after `warmup` steps, then `steps` steps timed on each thread count.
+pub fn rods_figures(
+    warmup: u64,
+    steps: u64,
+    threads: &[usize],
+) -> Result<Vec<BenchFigure>, BenchError> {
+    let mut sys = rods_system(1000, 20)?;
+    sys.advance(warmup)?;
+    time_system("rods", &sys, steps, threads)
+}
+
+/// Times `steps` steps of clones of `sys` on each thread count.
+fn time_system(
+    case: &'static str,
+    sys: &DemSystem,
+    steps: u64,
+    threads: &[usize],
+) -> Result<Vec<BenchFigure>, BenchError> {
+    threads
+        .iter()
+        .map(|&t| {
+            let mut s = sys.clone();
+            let rate = sphere_steps_per_second(&mut s, steps, t)?;
+            Ok(BenchFigure {
+                case,
+                threads: t,
+                spheres: s.spheres().len(),
+                steps,
+                sphere_steps_per_second: rate,
+            })
+        })
+        .collect()
+}
+
+/// The contact model alone on the settled deck ([`settled_deck_contacts`], cached in
+/// [`cache_dir`]) stepped by [`contact_only_step`]: `steps` steps timed on each thread count.
+pub fn contacts_figures(steps: u64, threads: &[usize]) -> Result<Vec<BenchFigure>, BenchError> {
+    let (s0, m0) = settled_deck_contacts(DECK_SPHERES, DECK_SETTLE_STEPS);
+    let g = DVec3::new(0.0, 0.0, -9.81);
+    threads
+        .iter()
+        .map(|&t| {
+            let (mut s, mut m) = (s0.clone(), m0.clone());
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .map_err(|e| BenchError::ThreadPool(e.to_string()))?;
+            let t0 = Instant::now();
+            pool.install(|| {
+                for _ in 0..steps {
+                    contact_only_step(&mut m, &mut s, DECK_DT, g);
+                }
+            });
+            Ok(BenchFigure {
+                case: "contacts",
+                threads: t,
+                spheres: s.len(),
+                steps,
+                sphere_steps_per_second: s.len() as f64 * steps as f64 / t0.elapsed().as_secs_f64(),
+            })
+        })
+        .collect()
+}
