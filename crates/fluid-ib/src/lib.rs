@@ -51,6 +51,7 @@
 
 pub mod advection;
 pub mod bc;
+pub mod bench_cases;
 pub mod direct;
 pub mod error;
 pub mod grid;
