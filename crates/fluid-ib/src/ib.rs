@@ -580,6 +580,7 @@ impl IbState {
             for r in &rows.closure[c] {
                 st.diag[r.idx] += r.kappa * (1.0 / r.theta - 1.0);
             }
+            st.finalize();
         }
         self.rows = rows;
         self.applied_once = true;
@@ -638,6 +639,7 @@ impl IbState {
                 pst.diag[i] = 1.0;
             }
         }
+        pst.finalize();
         if !null.is_empty() {
             for &i in &self.p_touched_cells {
                 if !pst.active[i] && null.comp[i] != u32::MAX {

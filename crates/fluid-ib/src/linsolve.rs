@@ -242,7 +242,6 @@ struct Level {
     a: Stencil,
     x: Vec<f64>,
     b: Vec<f64>,
-    r: Vec<f64>,
 }
 
 /// Geometric multigrid (V-cycle) and multigrid-preconditioned CG.
@@ -259,7 +258,6 @@ pub struct Multigrid {
     p: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
-    vr: Vec<f64>,
 }
 
 impl Multigrid {
@@ -285,7 +283,6 @@ impl Multigrid {
             p: vec![0.0; n],
             q: vec![0.0; n],
             b: vec![0.0; n],
-            vr: vec![0.0; n],
         })
     }
 
@@ -307,7 +304,6 @@ impl Multigrid {
                 a: cur,
                 x: vec![0.0; n],
                 b: vec![0.0; n],
-                r: vec![0.0; n],
             });
             match next {
                 Some(c) => cur = c,
@@ -331,8 +327,8 @@ impl Multigrid {
         }
         lev.x.iter_mut().for_each(|v| *v = 0.0);
         lev.a.smooth(&lev.b, &mut lev.x, sweeps, false);
-        lev.a.residual(&lev.b, &lev.x, &mut lev.r);
-        lev.a.restrict(rest[0].a.dims, &lev.r, &mut rest[0].b);
+        lev.a
+            .residual_restrict(&lev.b, &lev.x, rest[0].a.dims, &mut rest[0].b);
         Self::cycle(rest, coarse, sweeps);
         lev.a.prolong_add(rest[0].a.dims, &rest[0].x, &mut lev.x);
         lev.a.smooth(&lev.b, &mut lev.x, sweeps, true);
@@ -346,9 +342,8 @@ impl Multigrid {
             return;
         }
         a.smooth(b, x, self.sweeps, false);
-        a.residual(b, x, &mut self.vr);
         let cd = self.levels[0].a.dims;
-        a.restrict(cd, &self.vr, &mut self.levels[0].b);
+        a.residual_restrict(b, x, cd, &mut self.levels[0].b);
         Self::cycle(&mut self.levels, &mut self.coarse, self.sweeps);
         a.prolong_add(cd, &self.levels[0].x, x);
         a.smooth(b, x, self.sweeps, true);

@@ -17,7 +17,7 @@
 use crate::advection::{Padded, advection};
 use crate::bc::{BoundaryConditions, FaceBc};
 use crate::error::{FluidError, Result, positive};
-use crate::grid::{BoxFace, Dims, Grid, Layout};
+use crate::grid::{BoxFace, Grid, Layout};
 use crate::ib::{HydroLoad, IbState, SphereKinematics};
 use crate::linsolve::{LinearSolver, SolveStats, SolverOptions, make_solver};
 use crate::stencil::{Nullspace, Stencil};
@@ -543,6 +543,7 @@ impl FluidSolver {
                     st.fixed_diag
                 };
             }
+            st.finalize();
             base.push(st);
         }
         let base: [Stencil; 3] = base.try_into().expect("three components");
@@ -590,6 +591,7 @@ impl FluidSolver {
                 pst.diag[i] = pextra[i];
             }
         }
+        pst.finalize();
         let pnull = Nullspace::find(&pst);
 
         // Mass consistency of a closed (floating) domain.
@@ -1205,13 +1207,90 @@ impl FluidSolver {
         Ok(updates)
     }
 
+    /// `out[i] = q(high cell) − q(low cell)` along the face row `(j, k)` of component `c`
+    /// (x-fastest), with `lo_bc`/`hi_bc` outside the domain on non-periodic axes.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn face_diff_row(
+        layout: &Layout,
+        c: usize,
+        j: usize,
+        k: usize,
+        q: &[f64],
+        lo_bc: f64,
+        hi_bc: f64,
+        out: &mut [f64],
+    ) {
+        let [nx, ny, nz] = layout.grid.cells;
+        let per = layout.periodic[c];
+        let nf = out.len();
+        match c {
+            0 => {
+                let r = &q[nx * (j + ny * k)..nx * (j + ny * k) + nx];
+                for i in 1..nx {
+                    out[i] = r[i] - r[i - 1];
+                }
+                if per {
+                    out[0] = r[0] - r[nx - 1];
+                } else {
+                    out[0] = r[0] - lo_bc;
+                    out[nx] = hi_bc - r[nx - 1];
+                }
+            }
+            _ => {
+                let (jj, n) = if c == 1 { (j, ny) } else { (k, nz) };
+                let row = |t: usize| {
+                    if c == 1 {
+                        nx * (t + ny * k)
+                    } else {
+                        nx * (j + ny * t)
+                    }
+                };
+                let lo = if jj > 0 {
+                    Some(row(jj - 1))
+                } else if per {
+                    Some(row(n - 1))
+                } else {
+                    None
+                };
+                let hi = if jj < n { Some(row(jj)) } else { None };
+                match (lo, hi) {
+                    (Some(a), Some(b)) => {
+                        for i in 0..nf {
+                            out[i] = q[b + i] - q[a + i];
+                        }
+                    }
+                    (None, Some(b)) => {
+                        for i in 0..nf {
+                            out[i] = q[b + i] - lo_bc;
+                        }
+                    }
+                    (Some(a), None) => {
+                        for i in 0..nf {
+                            out[i] = hi_bc - q[a + i];
+                        }
+                    }
+                    (None, None) => out.iter_mut().for_each(|v| *v = 0.0),
+                }
+            }
+        }
+    }
+
+    /// Boundary pressures of the two box faces normal to axis `c` (0 for closed faces).
+    fn bc_pressures(&self, c: usize) -> (f64, f64) {
+        let pb = |face: BoxFace| match self.bc.get(face) {
+            FaceBc::Pressure { pressure } => pressure,
+            _ => 0.0,
+        };
+        (pb(BoxFace::of(c, false)), pb(BoxFace::of(c, true)))
+    }
+
     #[allow(clippy::too_many_arguments)]
     fn momentum_rhs(&mut self, c: usize, dt: f64, a1: f64, a2: f64, e0: f64, e1: f64, g: f64) {
         let layout = self.layout;
         let fd = layout.faces(c);
         let h = layout.grid.spacing;
-        let area = h * h;
-        let inv_rho = 1.0 / self.fluid.density;
+        let ar = h * h / self.fluid.density;
         let adv = self.num.advection;
         let kind = &self.kind[c];
         let vol = &self.base[c].vol;
@@ -1221,36 +1300,38 @@ impl FluidSolver {
         let nl = &self.nl[c];
         let nlo = &self.nl_old[c];
         let p = &self.p;
-        let bc = &self.bc;
+        let (plo, phi) = self.bc_pressures(c);
         let inv_dt = 1.0 / dt;
         let [nx, ny, _] = fd.n;
         let e1 = if self.has_nl_old { e1 } else { 0.0 };
+        let (c1, c2) = (-a1 * inv_dt, -a2 * inv_dt);
         let plane = |k: usize, out: &mut [f64]| {
+            let mut diff = vec![0.0; nx];
             for j in 0..ny {
+                let o = &mut out[j * nx..(j + 1) * nx];
+                let r0 = fd.idx(0, j, k);
+                Self::face_diff_row(&layout, c, j, k, p, plo, phi, &mut diff);
+                let (ur, uor, vr, kr) = (
+                    &u[r0..r0 + nx],
+                    &uo[r0..r0 + nx],
+                    &vol[r0..r0 + nx],
+                    &kind[r0..r0 + nx],
+                );
+                if adv {
+                    let (nr, nor) = (&nl[r0..r0 + nx], &nlo[r0..r0 + nx]);
+                    for i in 0..nx {
+                        o[i] = vr[i] * (c1 * ur[i] + c2 * uor[i] + g - e0 * nr[i] - e1 * nor[i])
+                            - ar * diff[i];
+                    }
+                } else {
+                    for i in 0..nx {
+                        o[i] = vr[i] * (c1 * ur[i] + c2 * uor[i] + g) - ar * diff[i];
+                    }
+                }
                 for i in 0..nx {
-                    let l = j * nx + i;
-                    let idx = fd.idx(i, j, k);
-                    let kd = kind[idx];
-                    if kd == BC_FIXED || kd == SOLID {
-                        out[l] = fixd * u[idx];
-                        continue;
+                    if kr[i] == BC_FIXED || kr[i] == SOLID {
+                        o[i] = fixd * ur[i];
                     }
-                    let v = vol[idx];
-                    let mut r = -(a1 * u[idx] + a2 * uo[idx]) * inv_dt + g;
-                    if adv {
-                        r -= e0 * nl[idx] + e1 * nlo[idx];
-                    }
-                    r *= v;
-                    let ijk = [i, j, k];
-                    let (lo, hi) = Self::face_cells(&layout, c, ijk);
-                    let pb = |face: BoxFace| match bc.get(face) {
-                        FaceBc::Pressure { pressure } => pressure,
-                        _ => 0.0,
-                    };
-                    let pl = lo.map_or_else(|| pb(BoxFace::of(c, false)), |q| p[q]);
-                    let pr = hi.map_or_else(|| pb(BoxFace::of(c, true)), |q| p[q]);
-                    r -= area * (pr - pl) * inv_rho;
-                    out[l] = r;
                 }
             }
         };
@@ -1307,25 +1388,33 @@ impl FluidSolver {
         let cd = layout.cells();
         let h = layout.grid.spacing;
         let a = h * h;
-        let [nx, ny, _] = cd.n;
+        let [nx, ny, nz] = cd.n;
         let dims = [0, 1, 2].map(|c| layout.faces(c));
         let per = layout.periodic;
         let plane = |k: usize, out: &mut [f64]| {
             for j in 0..ny {
+                let o = &mut out[j * nx..(j + 1) * nx];
+                // x faces within the row.
+                let fx = dims[0];
+                let r = fx.idx(0, j, k);
+                let ux = &u[0][r..r + fx.n[0]];
                 for i in 0..nx {
-                    let mut s = 0.0;
-                    for c in 0..3 {
-                        let fd: Dims = dims[c];
-                        let mut ijk = [i, j, k];
-                        let lo = fd.idx(ijk[0], ijk[1], ijk[2]);
-                        ijk[c] += 1;
-                        if per[c] && ijk[c] == fd.n[c] {
-                            ijk[c] = 0;
-                        }
-                        let hi = fd.idx(ijk[0], ijk[1], ijk[2]);
-                        s += u[c][hi] - u[c][lo];
-                    }
-                    out[j * nx + i] = a * s;
+                    let hi = if i + 1 == fx.n[0] { ux[0] } else { ux[i + 1] };
+                    o[i] = hi - ux[i];
+                }
+                // y faces: rows j and j+1 of v.
+                let fy = dims[1];
+                let jp = if per[1] && j + 1 == ny { 0 } else { j + 1 };
+                let (r0, r1) = (fy.idx(0, j, k), fy.idx(0, jp, k));
+                for i in 0..nx {
+                    o[i] += u[1][r1 + i] - u[1][r0 + i];
+                }
+                // z faces: planes k and k+1 of w.
+                let fz = dims[2];
+                let kp = if per[2] && k + 1 == nz { 0 } else { k + 1 };
+                let (r0, r1) = (fz.idx(0, j, k), fz.idx(0, j, kp));
+                for i in 0..nx {
+                    o[i] = a * (o[i] + u[2][r1 + i] - u[2][r0 + i]);
                 }
             }
         };
@@ -1351,19 +1440,19 @@ impl FluidSolver {
             let vol = &self.base[c].vol;
             let dp = &self.dp;
             let [nx, ny, _] = fd.n;
+            let full = tau * a / (h * h * h);
             let plane = |k: usize, out: &mut [f64]| {
+                let mut diff = vec![0.0; nx];
                 for j in 0..ny {
+                    let r0 = fd.idx(0, j, k);
+                    Self::face_diff_row(&layout, c, j, k, dp, 0.0, 0.0, &mut diff);
+                    let o = &mut out[j * nx..(j + 1) * nx];
+                    let (kr, vr) = (&kind[r0..r0 + nx], &vol[r0..r0 + nx]);
                     for i in 0..nx {
-                        let idx = fd.idx(i, j, k);
-                        let kd = kind[idx];
-                        if kd != UNKNOWN {
-                            continue;
+                        if kr[i] == UNKNOWN {
+                            let f = if vr[i] > 0.0 { tau * a / vr[i] } else { full };
+                            o[i] -= f * diff[i];
                         }
-                        let (lo, hi) = Self::face_cells(&layout, c, [i, j, k]);
-                        let pl = lo.map_or(0.0, |q| dp[q]);
-                        let pr = hi.map_or(0.0, |q| dp[q]);
-                        let v = if vol[idx] > 0.0 { vol[idx] } else { h * h * h };
-                        out[j * nx + i] -= tau * a / v * (pr - pl);
                     }
                 }
             };

@@ -43,7 +43,139 @@ pub struct Stencil {
     /// Diagonal of fixed rows (`fixed_diag · x = fixed_diag · value`), chosen of the order
     /// of the active diagonal so that residual norms are not dominated by fixed rows.
     pub fixed_diag: f64,
-    zero_row: Vec<f64>,
+    /// `1/diag` (set by [`Stencil::finalize`]).
+    inv_diag: Vec<f64>,
+    /// Row descriptors of `w[0..3]`, `diag`, `inv_diag` (set by [`Stencil::finalize`]): most
+    /// rows of a uniform grid hold one value over a contiguous run and another outside it
+    /// (walls, fixed end faces), so the kernels rebuild them in cache instead of streaming
+    /// five f64 arrays from memory; irregular rows (cut by bodies or solids) are read from
+    /// the arrays.
+    desc: [Vec<RowDesc>; 5],
+}
+
+/// Content of one row of a coefficient array.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum RowDesc {
+    /// `v` on `lo..hi`, `out` elsewhere.
+    Run { lo: u32, hi: u32, v: f64, out: f64 },
+    /// Read the array.
+    Array,
+}
+
+impl RowDesc {
+    fn of(row: &[f64]) -> RowDesc {
+        let n = row.len();
+        let first = row[0];
+        let last = row[n - 1];
+        // Candidate inside value: the middle element; outside value: an end that differs.
+        let v = row[n / 2];
+        let out = if first.to_bits() != v.to_bits() {
+            first
+        } else {
+            last
+        };
+        let lo = row
+            .iter()
+            .position(|x| x.to_bits() == v.to_bits())
+            .unwrap_or(0);
+        let hi = n - row
+            .iter()
+            .rev()
+            .position(|x| x.to_bits() == v.to_bits())
+            .unwrap_or(0);
+        let ok = row[..lo].iter().all(|x| x.to_bits() == out.to_bits())
+            && row[lo..hi].iter().all(|x| x.to_bits() == v.to_bits())
+            && row[hi..].iter().all(|x| x.to_bits() == out.to_bits());
+        if ok {
+            RowDesc::Run {
+                lo: lo as u32,
+                hi: hi as u32,
+                v,
+                out,
+            }
+        } else {
+            RowDesc::Array
+        }
+    }
+}
+
+/// Where the values of one coefficient row come from.
+#[derive(Clone, Copy)]
+enum Src<'a> {
+    /// `v` on `lo..hi`, `out` elsewhere.
+    Run {
+        lo: usize,
+        hi: usize,
+        v: f64,
+        out: f64,
+    },
+    /// Explicit values.
+    Slice(&'a [f64]),
+    /// All zero (no neighbour).
+    Zero,
+}
+
+impl Src<'_> {
+    #[inline(always)]
+    fn at(&self, i: usize) -> f64 {
+        match *self {
+            Src::Run { lo, hi, v, out } => {
+                if i >= lo && i < hi {
+                    v
+                } else {
+                    out
+                }
+            }
+            Src::Slice(s) => s[i],
+            Src::Zero => 0.0,
+        }
+    }
+
+    /// `(lo, hi, v)` of the constant part (`Zero` is constant 0 everywhere).
+    #[inline(always)]
+    fn run(&self, n: usize) -> Option<(usize, usize, f64)> {
+        match *self {
+            Src::Run { lo, hi, v, .. } => Some((lo, hi, v)),
+            Src::Zero => Some((0, n, 0.0)),
+            Src::Slice(_) => None,
+        }
+    }
+
+    #[inline]
+    fn fill(&self, out: &mut [f64]) {
+        match *self {
+            Src::Run { lo, hi, v, out: o } => {
+                out[..lo].iter_mut().for_each(|x| *x = o);
+                out[lo..hi].iter_mut().for_each(|x| *x = v);
+                out[hi..].iter_mut().for_each(|x| *x = o);
+            }
+            Src::Slice(s) => out.copy_from_slice(s),
+            Src::Zero => out.iter_mut().for_each(|x| *x = 0.0),
+        }
+    }
+}
+
+/// Decoded weights of one row and its y/z neighbour links.
+struct RowW {
+    w0: Vec<f64>,
+    wym: Vec<f64>,
+    wyp: Vec<f64>,
+    wzm: Vec<f64>,
+    wzp: Vec<f64>,
+    t: Vec<f64>,
+}
+
+impl RowW {
+    fn new(nx: usize) -> Self {
+        Self {
+            w0: vec![0.0; nx],
+            wym: vec![0.0; nx],
+            wyp: vec![0.0; nx],
+            wzm: vec![0.0; nx],
+            wzp: vec![0.0; nx],
+            t: vec![0.0; nx],
+        }
+    }
 }
 
 /// Row offsets of the y/z neighbours of row `(j, k)`.
@@ -89,7 +221,171 @@ impl Stencil {
             shift: 0.0,
             active: vec![false; n],
             fixed_diag: 1.0,
-            zero_row: vec![0.0; dims.n[0]],
+            inv_diag: vec![1.0; n],
+            desc: [
+                vec![RowDesc::Array; 0],
+                vec![RowDesc::Array; 0],
+                vec![RowDesc::Array; 0],
+                vec![RowDesc::Array; 0],
+                vec![RowDesc::Array; 0],
+            ],
+        }
+    }
+
+    /// Recomputes the derived data the kernels read (inverse diagonal, compressed weights).
+    /// Must be called after changing `diag` or `w` directly.
+    pub fn finalize(&mut self) {
+        for (i, d) in self.inv_diag.iter_mut().zip(&self.diag) {
+            *i = 1.0 / d;
+        }
+        let nx = self.dims.n[0];
+        let rows = self.len() / nx;
+        for a in 0..5 {
+            let arr: &[f64] = match a {
+                0..=2 => &self.w[a],
+                3 => &self.diag,
+                _ => &self.inv_diag,
+            };
+            self.desc[a] = (0..rows)
+                .map(|r| RowDesc::of(&arr[r * nx..(r + 1) * nx]))
+                .collect();
+        }
+    }
+
+    /// The source of array `a` (0..3 weights, 3 diag, 4 inverse diag) for the row starting at
+    /// `start`.
+    #[inline]
+    fn src(&self, a: usize, start: usize) -> Src<'_> {
+        let n = self.dims.n[0];
+        let arr: &[f64] = match a {
+            0..=2 => &self.w[a][start..start + n],
+            3 => &self.diag[start..start + n],
+            _ => &self.inv_diag[start..start + n],
+        };
+        match self.desc[a].get(start / n) {
+            Some(RowDesc::Run { lo, hi, v, out }) => Src::Run {
+                lo: *lo as usize,
+                hi: *hi as usize,
+                v: *v,
+                out: *out,
+            },
+            _ => Src::Slice(arr),
+        }
+    }
+
+    /// `t[i] = Σ_nb w x_nb` over the six links of every cell of row `r0` (neighbour rows
+    /// given by `nb`, x values of the own/neighbour rows as slices). Rows whose
+    /// coefficients are runs use broadcast constants on their common interior and a
+    /// per-cell evaluation at the ends; other rows are expanded into scratch first.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn neighbour_sum(
+        &self,
+        r0: usize,
+        nb: RowNb,
+        xr: &[f64],
+        xym: &[f64],
+        xyp: &[f64],
+        xzm: &[f64],
+        xzp: &[f64],
+        t: &mut [f64],
+        s: &mut RowW,
+    ) {
+        let nx = self.dims.n[0];
+        let px = self.dims.periodic[0];
+        let w0 = self.src(0, r0);
+        let wym = nb.ym.map_or(Src::Zero, |o| self.src(1, o));
+        let wyp = if nb.yp.is_some() {
+            self.src(1, r0)
+        } else {
+            Src::Zero
+        };
+        let wzm = nb.zm.map_or(Src::Zero, |o| self.src(2, o));
+        let wzp = if nb.zp.is_some() {
+            self.src(2, r0)
+        } else {
+            Src::Zero
+        };
+        let t = &mut t[..nx];
+        let runs = [
+            w0.run(nx),
+            wym.run(nx),
+            wyp.run(nx),
+            wzm.run(nx),
+            wzp.run(nx),
+        ];
+        if runs.iter().all(|r| r.is_some()) && nx > 2 {
+            let r: [(usize, usize, f64); 5] = runs.map(|r| r.unwrap_or((0, 0, 0.0)));
+            let mut lo = r[0].0 + 1;
+            let mut hi = r[0].1.min(nx - 1);
+            for q in &r[1..] {
+                lo = lo.max(q.0);
+                hi = hi.min(q.1);
+            }
+            lo = lo.max(1);
+            let (c0, cym, cyp, czm, czp) = (r[0].2, r[1].2, r[2].2, r[3].2, r[4].2);
+            if lo < hi {
+                for i in lo..hi {
+                    t[i] = cym * xym[i]
+                        + cyp * xyp[i]
+                        + czm * xzm[i]
+                        + czp * xzp[i]
+                        + c0 * (xr[i + 1] + xr[i - 1]);
+                }
+            } else {
+                lo = 0;
+                hi = 0;
+            }
+            let edge = |i: usize| -> f64 {
+                let mut v = wym.at(i) * xym[i]
+                    + wyp.at(i) * xyp[i]
+                    + wzm.at(i) * xzm[i]
+                    + wzp.at(i) * xzp[i];
+                if i + 1 < nx {
+                    v += w0.at(i) * xr[i + 1];
+                } else if px {
+                    v += w0.at(i) * xr[0];
+                }
+                if i > 0 {
+                    v += w0.at(i - 1) * xr[i - 1];
+                } else if px {
+                    v += w0.at(nx - 1) * xr[nx - 1];
+                }
+                v
+            };
+            for i in 0..lo {
+                t[i] = edge(i);
+            }
+            for i in hi..nx {
+                t[i] = edge(i);
+            }
+            return;
+        }
+        w0.fill(&mut s.w0[..nx]);
+        wym.fill(&mut s.wym[..nx]);
+        wyp.fill(&mut s.wyp[..nx]);
+        wzm.fill(&mut s.wzm[..nx]);
+        wzp.fill(&mut s.wzp[..nx]);
+        let (w0, wym, wyp, wzm, wzp) = (
+            &s.w0[..nx],
+            &s.wym[..nx],
+            &s.wyp[..nx],
+            &s.wzm[..nx],
+            &s.wzp[..nx],
+        );
+        for i in 0..nx {
+            t[i] = wym[i] * xym[i] + wyp[i] * xyp[i] + wzm[i] * xzm[i] + wzp[i] * xzp[i];
+        }
+        if nx > 1 {
+            for i in 1..nx - 1 {
+                t[i] += w0[i] * xr[i + 1] + w0[i - 1] * xr[i - 1];
+            }
+            t[0] += w0[0] * xr[1];
+            t[nx - 1] += w0[nx - 2] * xr[nx - 2];
+            if px {
+                t[0] += w0[nx - 1] * xr[nx - 1];
+                t[nx - 1] += w0[nx - 1] * xr[0];
+            }
         }
     }
 
@@ -149,6 +445,7 @@ impl Stencil {
                 }
             }
             self.shift = shift;
+            self.finalize();
         }
     }
 
@@ -167,76 +464,113 @@ impl Stencil {
 
     /// Computes `out_row = b_row − A x` (if `b` is given) or `A x` for one row.
     #[inline]
-    fn row_kernel(&self, r0: usize, nb: RowNb, x: &[f64], b: Option<&[f64]>, out: &mut [f64]) {
+    fn row_kernel(
+        &self,
+        r0: usize,
+        nb: RowNb,
+        x: &[f64],
+        b: Option<&[f64]>,
+        out: &mut [f64],
+        s: &mut RowW,
+    ) {
         let nx = self.dims.n[0];
-        let d = &self.diag[r0..r0 + nx];
-        let w0 = &self.w[0][r0..r0 + nx];
         let xr = &x[r0..r0 + nx];
-        let z = &self.zero_row[..];
-        let (xym, wym) = match nb.ym {
-            Some(o) => (&x[o..o + nx], &self.w[1][o..o + nx]),
-            None => (xr, z),
-        };
-        let (xyp, wyp) = match nb.yp {
-            Some(o) => (&x[o..o + nx], &self.w[1][r0..r0 + nx]),
-            None => (xr, z),
-        };
-        let (xzm, wzm) = match nb.zm {
-            Some(o) => (&x[o..o + nx], &self.w[2][o..o + nx]),
-            None => (xr, z),
-        };
-        let (xzp, wzp) = match nb.zp {
-            Some(o) => (&x[o..o + nx], &self.w[2][r0..r0 + nx]),
-            None => (xr, z),
-        };
-        // y/z part and diagonal, vectorisable.
-        for i in 0..nx {
-            let s = d[i] * xr[i]
-                - wym[i] * xym[i]
-                - wyp[i] * xyp[i]
-                - wzm[i] * xzm[i]
-                - wzp[i] * xzp[i];
-            out[i] = s;
-        }
-        // x links.
-        if nx > 1 {
-            for i in 1..nx - 1 {
-                out[i] -= w0[i] * xr[i + 1] + w0[i - 1] * xr[i - 1];
+        let xym = nb.ym.map_or(xr, |o| &x[o..o + nx]);
+        let xyp = nb.yp.map_or(xr, |o| &x[o..o + nx]);
+        let xzm = nb.zm.map_or(xr, |o| &x[o..o + nx]);
+        let xzp = nb.zp.map_or(xr, |o| &x[o..o + nx]);
+        let mut t = std::mem::take(&mut s.t);
+        self.neighbour_sum(r0, nb, xr, xym, xyp, xzm, xzp, &mut t, s);
+        let out = &mut out[..nx];
+        let d = self.src(3, r0);
+        match (d, b) {
+            (Src::Run { lo, hi, v, out: o }, Some(b)) => {
+                let br = &b[r0..r0 + nx];
+                for i in 0..nx {
+                    let di = if i >= lo && i < hi { v } else { o };
+                    out[i] = br[i] - (di * xr[i] - t[i]);
+                }
             }
-            out[0] -= w0[0] * xr[1];
-            out[nx - 1] -= w0[nx - 2] * xr[nx - 2];
-            if self.dims.periodic[0] {
-                // Wrap link between nx-1 and 0 stored at nx-1.
-                out[0] -= w0[nx - 1] * xr[nx - 1];
-                out[nx - 1] -= w0[nx - 1] * xr[0];
+            (Src::Run { lo, hi, v, out: o }, None) => {
+                for i in 0..nx {
+                    let di = if i >= lo && i < hi { v } else { o };
+                    out[i] = di * xr[i] - t[i];
+                }
+            }
+            (_, Some(b)) => {
+                let br = &b[r0..r0 + nx];
+                let dr = &self.diag[r0..r0 + nx];
+                for i in 0..nx {
+                    out[i] = br[i] - (dr[i] * xr[i] - t[i]);
+                }
+            }
+            (_, None) => {
+                let dr = &self.diag[r0..r0 + nx];
+                for i in 0..nx {
+                    out[i] = dr[i] * xr[i] - t[i];
+                }
             }
         }
-        if let Some(b) = b {
-            let br = &b[r0..r0 + nx];
-            for i in 0..nx {
-                out[i] = br[i] - out[i];
-            }
-        }
+        s.t = t;
     }
 
     fn rows_apply(&self, x: &[f64], b: Option<&[f64]>, y: &mut [f64]) {
         let [nx, ny, _] = self.dims.n;
         let nxy = nx * ny;
-        let plane = |k: usize, yp: &mut [f64]| {
+        let plane = |s: &mut RowW, k: usize, yp: &mut [f64]| {
             for j in 0..ny {
                 let r0 = nx * (j + ny * k);
                 let nb = self.row_nb(j, k);
-                self.row_kernel(r0, nb, x, b, &mut yp[j * nx..(j + 1) * nx]);
+                self.row_kernel(r0, nb, x, b, &mut yp[j * nx..(j + 1) * nx], s);
             }
         };
         if use_par(self.len()) {
             y.par_chunks_mut(nxy)
                 .enumerate()
-                .for_each(|(k, yp)| plane(k, yp));
+                .for_each_init(|| RowW::new(nx), |s, (k, yp)| plane(s, k, yp));
         } else {
+            let mut s = RowW::new(nx);
             y.chunks_mut(nxy)
                 .enumerate()
-                .for_each(|(k, yp)| plane(k, yp));
+                .for_each(|(k, yp)| plane(&mut s, k, yp));
+        }
+    }
+
+    /// Computes the residual `b − A x` and sums it over the active children of each coarse
+    /// cell of `cd` (fused residual and restriction; the fine residual is not stored).
+    pub fn residual_restrict(&self, b: &[f64], x: &[f64], cd: Dims, out: &mut [f64]) {
+        let [nx, ny, nz] = self.dims.n;
+        let cnxy = cd.n[0] * cd.n[1];
+        let cplane = |kc: usize, o: &mut [f64]| {
+            o.iter_mut().for_each(|v| *v = 0.0);
+            let mut s = RowW::new(nx);
+            let mut row = vec![0.0; nx];
+            for kz in [2 * kc, 2 * kc + 1] {
+                if kz >= nz || (nz == 1 && kz > 0) {
+                    continue;
+                }
+                for j in 0..ny {
+                    let r0 = nx * (j + ny * kz);
+                    let nb = self.row_nb(j, kz);
+                    self.row_kernel(r0, nb, x, Some(b), &mut row, &mut s);
+                    let crow = cd.n[0] * (j / 2);
+                    let act = &self.active[r0..r0 + nx];
+                    for i in 0..nx {
+                        if act[i] {
+                            o[crow + i / 2] += row[i];
+                        }
+                    }
+                }
+            }
+        };
+        if use_par(self.len()) {
+            out.par_chunks_mut(cnxy)
+                .enumerate()
+                .for_each(|(k, o)| cplane(k, o));
+        } else {
+            out.chunks_mut(cnxy)
+                .enumerate()
+                .for_each(|(k, o)| cplane(k, o));
         }
     }
 
@@ -288,7 +622,7 @@ impl Stencil {
                 let k = *k;
                 let zm = nb_index(k, nz, pz, false).and_then(|kk| others[kk].map(|s| (kk, s)));
                 let zp = nb_index(k, nz, pz, true).and_then(|kk| others[kk].map(|s| (kk, s)));
-                let mut tmp = vec![0.0; nx];
+                let mut tmp = RowW::new(nx);
                 self.gs_plane(k, pl, zm, zp, b, color, &mut tmp);
             };
             if par {
@@ -308,69 +642,55 @@ impl Stencil {
         zp: Option<(usize, &[f64])>,
         b: &[f64],
         color: usize,
-        tmp: &mut [f64],
+        s: &mut RowW,
     ) {
         let [nx, ny, _] = self.dims.n;
         let nxy = nx * ny;
         let base = k * nxy;
-        let px = self.dims.periodic[0];
         let py = self.dims.periodic[1];
-        let z = &self.zero_row[..];
+        let mut t = std::mem::take(&mut s.t);
         for j in 0..ny {
             let r = j * nx;
             let g0 = base + r;
+            let jm = nb_index(j, ny, py, false);
+            let jp = nb_index(j, ny, py, true);
+            let nb = RowNb {
+                ym: jm.map(|jj| base + jj * nx),
+                yp: jp.map(|jj| base + jj * nx),
+                zm: zm.map(|(kk, _)| kk * nxy + r),
+                zp: zp.map(|(kk, _)| kk * nxy + r),
+            };
             {
                 let xr = &pl[r..r + nx];
-                let (xym, wym) = match nb_index(j, ny, py, false) {
-                    Some(jj) => (
-                        &pl[jj * nx..jj * nx + nx],
-                        &self.w[1][base + jj * nx..base + jj * nx + nx],
-                    ),
-                    None => (xr, z),
-                };
-                let (xyp, wyp) = match nb_index(j, ny, py, true) {
-                    Some(jj) => (&pl[jj * nx..jj * nx + nx], &self.w[1][g0..g0 + nx]),
-                    None => (xr, z),
-                };
-                let (xzm, wzm) = match zm {
-                    Some((kk, xs)) => (&xs[r..r + nx], &self.w[2][kk * nxy + r..kk * nxy + r + nx]),
-                    None => (xr, z),
-                };
-                let (xzp, wzp) = match zp {
-                    Some((_, xs)) => (&xs[r..r + nx], &self.w[2][g0..g0 + nx]),
-                    None => (xr, z),
-                };
-                let br = &b[g0..g0 + nx];
-                let w0 = &self.w[0][g0..g0 + nx];
-                let t = &mut tmp[..nx];
-                for i in 0..nx {
-                    t[i] = br[i]
-                        + wym[i] * xym[i]
-                        + wyp[i] * xyp[i]
-                        + wzm[i] * xzm[i]
-                        + wzp[i] * xzp[i];
-                }
-                if nx > 1 {
-                    for i in 1..nx - 1 {
-                        t[i] += w0[i] * xr[i + 1] + w0[i - 1] * xr[i - 1];
-                    }
-                    t[0] += w0[0] * xr[1];
-                    t[nx - 1] += w0[nx - 2] * xr[nx - 2];
-                    if px {
-                        t[0] += w0[nx - 1] * xr[nx - 1];
-                        t[nx - 1] += w0[nx - 1] * xr[0];
-                    }
-                }
+                let xym = jm.map_or(xr, |jj| &pl[jj * nx..jj * nx + nx]);
+                let xyp = jp.map_or(xr, |jj| &pl[jj * nx..jj * nx + nx]);
+                let xzm = zm.map_or(xr, |(_, xs)| &xs[r..r + nx]);
+                let xzp = zp.map_or(xr, |(_, xs)| &xs[r..r + nx]);
+                self.neighbour_sum(g0, nb, xr, xym, xyp, xzm, xzp, &mut t, s);
             }
-            let d = &self.diag[g0..g0 + nx];
+            let br = &b[g0..g0 + nx];
             let start = (color + j + k) % 2;
             let row = &mut pl[r..r + nx];
-            let mut i = start;
-            while i < nx {
-                row[i] = tmp[i] / d[i];
-                i += 2;
+            match self.src(4, g0) {
+                Src::Run { lo, hi, v, out } => {
+                    let mut i = start;
+                    while i < nx {
+                        let id = if i >= lo && i < hi { v } else { out };
+                        row[i] = (br[i] + t[i]) * id;
+                        i += 2;
+                    }
+                }
+                _ => {
+                    let idg = &self.inv_diag[g0..g0 + nx];
+                    let mut i = start;
+                    while i < nx {
+                        row[i] = (br[i] + t[i]) * idg[i];
+                        i += 2;
+                    }
+                }
             }
         }
+        s.t = t;
     }
 
     /// Symmetric Gauss–Seidel smoothing: `sweeps` red–black sweeps, forward colour order
@@ -445,6 +765,7 @@ impl Stencil {
                 c.diag[ci] = 1.0;
             }
         }
+        c.finalize();
         c
     }
 
@@ -494,22 +815,39 @@ impl Stencil {
     }
 }
 
+/// Dot product of one chunk with eight interleaved accumulators (vectorisable, fixed
+/// order, so the result does not depend on the thread count).
+#[inline]
+fn chunk_dot(x: &[f64], y: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let n8 = x.len() / 8 * 8;
+    for (cx, cy) in x[..n8].chunks_exact(8).zip(y[..n8].chunks_exact(8)) {
+        for l in 0..8 {
+            acc[l] += cx[l] * cy[l];
+        }
+    }
+    let mut tail = 0.0;
+    for i in n8..x.len() {
+        tail += x[i] * y[i];
+    }
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
+}
+
 /// Deterministic dot product (fixed chunking, sequential sum of chunk sums).
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     if use_par(a.len()) {
         let parts: Vec<f64> = a
             .par_chunks(RED_CHUNK)
             .zip(b.par_chunks(RED_CHUNK))
-            .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>())
+            .map(|(x, y)| chunk_dot(x, y))
             .collect();
         parts.iter().sum()
     } else {
-        a.chunks(RED_CHUNK)
-            .zip(b.chunks(RED_CHUNK))
-            .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>())
-            .collect::<Vec<f64>>()
-            .iter()
-            .sum()
+        let mut s = 0.0;
+        for (x, y) in a.chunks(RED_CHUNK).zip(b.chunks(RED_CHUNK)) {
+            s += chunk_dot(x, y);
+        }
+        s
     }
 }
 
