@@ -1134,14 +1134,14 @@ fn check_wall_overlaps(
     owners: &[Owner],
     walls: &geometry::Geometry,
 ) -> Result<(), DemError> {
-    for k in 0..s.len() {
+    for (k, &owner) in owners.iter().enumerate() {
         let (x, r) = (s.position[k], s.radius[k]);
         for w in &walls.walls {
             let d = w.shape.signed_distance(x);
             if d < r * (1.0 - WALL_OVERLAP_TOLERANCE) {
                 return Err(DemError::WallOverlap {
                     id: s.id[k],
-                    owner: owners[k],
+                    owner,
                     wall: w.name.clone(),
                     distance: d,
                     radius: r,
