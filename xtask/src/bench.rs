@@ -94,10 +94,94 @@ fn dem(root: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn fluid(root: &Path) -> anyhow::Result<()> {
+    use fluid_ib::bench_cases as fb;
+    let cfg = fb::CavityConfig::anchor();
+    println!(
+        "fluid bench 1: 3D lid-driven cavity {n}³, Re = 10, Δt = {dt} s, {steps} steps, pressure tolerance {tol:e}",
+        n = cfg.n,
+        dt = cfg.dt,
+        steps = cfg.steps,
+        tol = cfg.solvers.pressure_tolerance
+    );
+    let mut rates = Vec::new();
+    for threads in [1, 2] {
+        let (_, f) = fb::run_cavity3d(&cfg, threads)?;
+        println!(
+            "  rodflow, {threads} thread(s): {:.4e} cell-steps/s ({:.2} s for {} steps); {:.0} B/cell; iterations per step: pressure {:.1}, velocity {:.1}/{:.1}/{:.1}; solvers {:?}",
+            f.cell_steps_per_second,
+            f.step_seconds,
+            f.steps,
+            f.bytes_per_cell,
+            f.pressure_iterations,
+            f.velocity_iterations[0],
+            f.velocity_iterations[1],
+            f.velocity_iterations[2],
+            f.solver_names
+        );
+        rates.push(f.cell_steps_per_second);
+    }
+    println!("  rodflow 2-thread speed-up: {:.2}×", rates[1] / rates[0]);
+    if anchors::on_path("icoFoam")
+        || std::path::Path::new("/usr/share/openfoam/etc/bashrc").is_file()
+    {
+        match anchors::run_icofoam(root) {
+            Ok((wall, dir)) => {
+                let cells = (cfg.n * cfg.n * cfg.n) as f64;
+                let ico = cells * 100.0 / wall;
+                println!(
+                    "  icoFoam (OpenFOAM, PISO 2 correctors, PCG+DIC p tol 1e-6), 1 process: {ico:.4e} cell-steps/s ({wall:.1} s wall)"
+                );
+                println!(
+                    "  ratio rodflow(1 thread) / icoFoam(1 process): {:.1}×",
+                    rates[0] / ico
+                );
+                let u = dir.join("0.1").join("U");
+                for c in fb::cavity3d_vs_icofoam(&u) {
+                    println!("  {}", c.describe());
+                }
+            }
+            Err(e) => println!("  icoFoam run failed: {e:#}"),
+        }
+    } else {
+        println!("  OpenFOAM not installed (apt-get install openfoam): no ratio");
+    }
+
+    let mc = fb::MicrochannelConfig::issue();
+    println!(
+        "fluid bench 2: microchannel {:.0} µm high × {:.0} µm wide, h = {:.1} µm, ν = {:e} m²/s, to steady state (|ΔQ/Q| < {:e})",
+        mc.height * 1e6,
+        mc.width * 1e6,
+        mc.spacing * 1e6,
+        mc.nu,
+        mc.steady_tolerance
+    );
+    let f = fb::run_microchannel(&mc, 1)?;
+    println!(
+        "  {} cells, {} steps, {:.2} s wall, simulated {:.3e} s (last Δt {:.3e} s); Q = {:.6e} m³/s vs series {:.6e} ({:+.3} %); an explicit viscous scheme would need ≈ {:.2e} steps (Δt ≤ {:.2e} s)",
+        f.cells,
+        f.steps,
+        f.step_seconds,
+        f.simulated_time,
+        f.last_dt,
+        f.flow_rate,
+        f.reference_flow_rate,
+        100.0 * f.relative_error(),
+        f.explicit_steps_estimate,
+        f.explicit_dt_limit
+    );
+    for c in fb::microchannel_checks("microchannel", &f, mc.max_steps) {
+        println!("  {}", c.describe());
+    }
+    Ok(())
+}
+
 /// Runs the named benchmark group.
 pub fn bench(root: &Path, what: &str) -> anyhow::Result<()> {
     match what {
         "dem" => dem(root),
-        other => anyhow::bail!("unknown bench `{other}` (known: dem)"),
+        "fluid" => fluid(root),
+        "all" => dem(root).and_then(|()| fluid(root)),
+        other => anyhow::bail!("unknown bench `{other}` (known: dem, fluid, all)"),
     }
 }
