@@ -375,3 +375,61 @@ fn reports_non_convergence() {
         "a failed step must leave the state unchanged"
     );
 }
+
+/// A rod of four touching spheres moving through a periodic channel (advection on, adaptive
+/// Δt, crossing the periodic x boundary): every step succeeds, the field stays divergence-free,
+/// and each sphere's drag opposes its motion through the quiescent fluid.
+#[test]
+fn moving_rod_navier_stokes() {
+    let h = 1e-6;
+    let grid = Grid::new(DVec3::ZERO, [40, 24, 24], h).unwrap();
+    let bc = BoundaryConditions::walls().periodic(0);
+    let num = Numerics {
+        dt_max: 2e-3,
+        ..Numerics::default()
+    };
+    let mut s = FluidSolver::builder()
+        .grid(grid)
+        .fluid(FluidProperties::new(1000.0, 1e-6))
+        .boundary_conditions(bc)
+        .numerics(num)
+        .build()
+        .unwrap();
+    let a = 2.5 * h;
+    let u = DVec3::new(2e-4, 2e-5, 0.0);
+    let mut rod: Vec<SphereKinematics> = (0..4)
+        .map(|i| {
+            let mut sp =
+                SphereKinematics::at_rest(DVec3::new(30e-6 + 2.0 * a * i as f64, 10e-6, 12e-6), a);
+            sp.velocity = u;
+            sp
+        })
+        .collect();
+    let l = grid.lengths();
+    for _ in 0..30 {
+        let dt = s.advance_adaptive(&rod).unwrap();
+        assert!(dt > 0.0 && dt <= 2e-3);
+        let st = s.last_stats();
+        assert!(
+            st.max_divergence < 1e-6 * u.length() / h,
+            "max |div u| = {:e} after a moving-body step",
+            st.max_divergence
+        );
+        for (i, ld) in s.loads().iter().enumerate() {
+            assert!(ld.force.is_finite() && ld.torque.is_finite());
+            assert!(
+                ld.force.dot(u) < 0.0,
+                "sphere {i}: drag {:?} does not oppose its motion {u:?}",
+                ld.force
+            );
+        }
+        for sp in rod.iter_mut() {
+            sp.position += sp.velocity * dt;
+            sp.position.x = sp.position.x.rem_euclid(l.x);
+        }
+    }
+    assert!(
+        rod.iter().any(|sp| sp.position.x < 10e-6),
+        "the rod should have crossed the periodic boundary"
+    );
+}

@@ -54,6 +54,11 @@ fn ib_smoothness() {
     assert_checks(&cases::smoothness());
 }
 
+#[test]
+fn touching_sphere_pair() {
+    assert_checks(&cases::touching_pair());
+}
+
 /// The far-field boundary data used by C6: Blake's solution vanishes on the wall and is
 /// divergence-free.
 #[test]
