@@ -423,6 +423,22 @@ impl Stencil {
             .map(|o| self.dims.idx(o[0], o[1], o[2]))
     }
 
+    /// Sum of the link weights of unknown `i` at grid position `ijk` (strides `st`).
+    #[inline]
+    fn link_sum_at(&self, i: usize, ijk: [usize; 3], st: [usize; 3]) -> f64 {
+        let mut s = 0.0;
+        for d in 0..3 {
+            s += self.w[d][i];
+            let n = self.dims.n[d];
+            if ijk[d] > 0 {
+                s += self.w[d][i - st[d]];
+            } else if self.dims.periodic[d] && n > 1 {
+                s += self.w[d][i + (n - 1) * st[d]];
+            }
+        }
+        s
+    }
+
     /// Sum of the link weights of row `idx`.
     pub fn link_sum(&self, idx: usize) -> f64 {
         let mut s = 0.0;
@@ -728,26 +744,38 @@ impl Stencil {
         let mut vol = vec![0.0; nc];
         let mut act = vec![false; nc];
         let mut w = [vec![0.0; nc], vec![0.0; nc], vec![0.0; nc]];
+        let st = [1, f.n[0], f.n[0] * f.n[1]];
         for kz in 0..f.n[2] {
             for jy in 0..f.n[1] {
+                let row = f.idx(0, jy, kz);
+                let crow = cd.idx(0, jy / 2, kz / 2);
+                let ijk_yz = [0, jy, kz];
                 for ix in 0..f.n[0] {
-                    let i = f.idx(ix, jy, kz);
+                    let i = row + ix;
                     if !self.active[i] {
                         continue;
                     }
-                    let ci = cd.idx(ix / 2, jy / 2, kz / 2);
+                    let ci = crow + ix / 2;
                     act[ci] = true;
                     vol[ci] += self.vol[i];
-                    closure[ci] += self.diag[i] - self.shift * self.vol[i] - self.link_sum(i);
+                    let mut ijk = ijk_yz;
+                    ijk[0] = ix;
+                    closure[ci] +=
+                        self.diag[i] - self.shift * self.vol[i] - self.link_sum_at(i, ijk, st);
                     for d in 0..3 {
                         let wl = self.w[d][i];
                         if wl == 0.0 {
                             continue;
                         }
-                        let Some(j) = self.up(i, d) else { continue };
-                        let jj = f.ijk(j);
-                        let cj = cd.idx(jj[0] / 2, jj[1] / 2, jj[2] / 2);
-                        if cj != ci {
+                        // The +d link leaves the coarse cell when the index is odd, or wraps
+                        // onto a different coarse cell.
+                        let t = ijk[d];
+                        let crosses = if t + 1 < f.n[d] {
+                            t % 2 == 1
+                        } else {
+                            f.periodic[d] && cd.n[d] > 1
+                        };
+                        if crosses {
                             w[d][ci] += lap_scale * wl;
                         }
                     }
@@ -757,9 +785,10 @@ impl Stencil {
         c.w = w;
         c.vol = vol;
         c.active = act;
+        let cst = [1, cd.n[0], cd.n[0] * cd.n[1]];
         for ci in 0..nc {
             if c.active[ci] {
-                let links = c.link_sum(ci);
+                let links = c.link_sum_at(ci, cd.ijk(ci), cst);
                 c.diag[ci] = c.shift * c.vol[ci] + lap_scale * closure[ci].max(0.0) + links;
             } else {
                 c.diag[ci] = 1.0;
