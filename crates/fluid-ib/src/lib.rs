@@ -12,7 +12,8 @@
 //! * Linear solvers behind [`LinearSolver`]: faer sparse Cholesky (symbolic once, numeric
 //!   refactorisation on change, reused workspace) and matrix-free geometric multigrid
 //!   (stand-alone or as a CG preconditioner), chosen by size ([`SolverKind::Auto`]).
-//! * [`validation`]: REFERENCES.md §C cases C1–C7 as [`validation::Check`] rows.
+//! * [`validation`]: REFERENCES.md §C cases C1–C7 (plus IB smoothness and a touching sphere
+//!   pair) as [`::validation::Check`] rows, [`validation::all`] for `cargo xtask validate`.
 //!
 //! Parallel kernels (rayon) are deterministic: reductions use fixed chunks and Gauss–Seidel
 //! sweeps update planes in a fixed phase order, so results are bitwise identical for any

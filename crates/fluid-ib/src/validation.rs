@@ -1,4 +1,4 @@
-//! Validation cases of REFERENCES.md §C as [`validation::Check`] rows (used by the crate's
+//! Validation cases of REFERENCES.md §C as [`::validation::Check`] rows (used by the crate's
 //! tests and by `cargo xtask validate` through [`all`]).
 //!
 //! Each public `cN_*` function runs the case at its reference resolution; the `*_at`
