@@ -99,26 +99,71 @@ pub fn run_liggghts(root: &Path, spheres: usize) -> anyhow::Result<LiggghtsTimin
     })
 }
 
-/// Wall time of icoFoam on the cavity3d anchor (64³, 100 steps), from the deck's `run.sh`.
+/// Runs icoFoam on the cavity3d anchor (64³, 100 steps) in a temporary copy of the case, as
+/// the deck's `run.sh` does, but with `writeInterval 100` so the final field `0.1/U` is written
+/// for the profile comparison (the deck as shipped writes nothing: its interval is 1000 steps).
+/// Returns the wall time of the icoFoam process and the case directory.
 pub fn run_icofoam(root: &Path) -> anyhow::Result<(f64, PathBuf)> {
-    let script = anchors_dir(root)
-        .map(|d| d.join("openfoam").join("cavity3d").join("run.sh"))
-        .filter(|p| p.is_file())
-        .ok_or_else(|| anyhow::anyhow!("../shared/anchors/openfoam/cavity3d/run.sh not found"))?;
-    let out = Command::new("bash").arg(&script).output()?;
+    let case = anchors_dir(root)
+        .map(|d| d.join("openfoam").join("cavity3d"))
+        .filter(|p| p.join("system").join("controlDict").is_file())
+        .ok_or_else(|| anyhow::anyhow!("../shared/anchors/openfoam/cavity3d not found"))?;
+    let work = std::env::temp_dir().join(format!("rodflow-icofoam-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&work);
+    for sub in ["0", "constant", "system"] {
+        copy_dir(&case.join(sub), &work.join(sub))?;
+    }
+    let cd = work.join("system").join("controlDict");
+    let text = std::fs::read_to_string(&cd)?;
+    let text: String = text
+        .lines()
+        .map(|l| {
+            if l.trim_start().starts_with("writeInterval") {
+                "writeInterval 100;"
+            } else {
+                l
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(&cd, text)?;
+    let script = "set +u; source /usr/share/openfoam/etc/bashrc >/dev/null 2>&1; set -e; \
+                  blockMesh > log.blockMesh 2>&1; \
+                  s=$(date +%s.%N); icoFoam > log.icoFoam 2>&1; e=$(date +%s.%N); \
+                  echo \"wall_s=$(awk \"BEGIN{print $e - $s}\")\"";
+    let out = Command::new("bash")
+        .arg("-c")
+        .arg(script)
+        .current_dir(&work)
+        .output()?;
     let log = String::from_utf8_lossy(&out.stdout);
-    anyhow::ensure!(out.status.success(), "icoFoam run failed:\n{log}");
+    anyhow::ensure!(
+        out.status.success(),
+        "icoFoam run failed in {}:\n{log}",
+        work.display()
+    );
     let wall = log
         .lines()
-        .find_map(|l| l.split("wall_s=").nth(1))
+        .find_map(|l| l.strip_prefix("wall_s="))
         .and_then(|s| s.trim().parse::<f64>().ok())
-        .ok_or_else(|| anyhow::anyhow!("no wall_s in run.sh output:\n{log}"))?;
-    let dir = log
-        .lines()
-        .find_map(|l| l.strip_prefix("case and logs kept in "))
-        .map(PathBuf::from)
-        .unwrap_or_default();
-    Ok((wall, dir))
+        .ok_or_else(|| {
+            anyhow::anyhow!("no wall time from the icoFoam run in {}", work.display())
+        })?;
+    Ok((wall, work))
+}
+
+fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(to)?;
+    for e in std::fs::read_dir(from)? {
+        let e = e?;
+        let target = to.join(e.file_name());
+        if e.file_type()?.is_dir() {
+            copy_dir(&e.path(), &target)?;
+        } else {
+            std::fs::copy(e.path(), &target)?;
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
