@@ -77,6 +77,40 @@ where
     }
 }
 
+/// `f(k, &mut a[k], ..., &mut d[k])` for every k (equal lengths, every element visited);
+/// true when `f` returned true for some k (a boolean, so order-independent).
+pub(crate) fn for_each_mut4_any<A, B, C, D, F>(
+    a: &mut [A],
+    b: &mut [B],
+    c: &mut [C],
+    d: &mut [D],
+    f: F,
+) -> bool
+where
+    A: Send,
+    B: Send,
+    C: Send,
+    D: Send,
+    F: Fn(usize, &mut A, &mut B, &mut C, &mut D) -> bool + Sync + Send,
+{
+    debug_assert!(a.len() == b.len() && b.len() == c.len() && c.len() == d.len());
+    if a.len() < PAR_THRESHOLD {
+        a.iter_mut()
+            .zip(b.iter_mut())
+            .zip(c.iter_mut())
+            .zip(d.iter_mut())
+            .enumerate()
+            .fold(false, |acc, (k, (((w, x), y), z))| f(k, w, x, y, z) | acc)
+    } else {
+        (a, b, c, d)
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .map(|(k, (w, x, y, z))| f(k, w, x, y, z))
+            .reduce(|| false, |p, q| p | q)
+    }
+}
+
 /// True when `pred(k)` holds for some k in `0..n` (a boolean, so order-independent).
 pub(crate) fn any<F>(n: usize, pred: F) -> bool
 where

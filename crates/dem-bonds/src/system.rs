@@ -7,7 +7,7 @@
 //!
 //! 1. half kick `v += F/m Δt/2`, `ω += T/I Δt/2` (isotropic inertia `(2/5) m r²`; held degrees
 //!    of freedom keep their velocity), drift `x += v Δt`, orientation `q ← exp(ω Δt) q`
-//!    (exact rotation by the half-step ω, renormalised);
+//!    (the rotation by the half-step ω, its Taylor series for small angles, renormalised);
 //! 2. forces at `x(t+Δt)` with the half-step velocities: bonds (each bond independently,
 //!    [`crate::bonds::evaluate`], increments over Δt), gathered per sphere in bond order; then
 //!    contacts (`ContactModel::accumulate`); then the external loads and gravity
@@ -510,6 +510,11 @@ pub struct DemSystem {
     bond_torque: Vec<DVec3>,
     contact_force: Vec<DVec3>,
     contact_torque: Vec<DVec3>,
+    /// Per sphere `[Δt/(2m), Δt/(2I)]`, the half-kick factors (bitwise the quotients the kick
+    /// would form; mass, inertia and Δt never change after construction).
+    kick: Vec<[f64; 2]>,
+    /// Per sphere `m g`.
+    weight: Vec<DVec3>,
     last_contacts: Option<ContactStats>,
     report: TimeStepReport,
     max_speed: f64,
@@ -595,6 +600,8 @@ impl DemSystem {
             bond_torque: vec![DVec3::ZERO; n],
             contact_force: vec![DVec3::ZERO; n],
             contact_torque: vec![DVec3::ZERO; n],
+            kick: Vec::new(),
+            weight: Vec::new(),
             last_contacts: None,
             report,
             max_speed,
@@ -603,7 +610,9 @@ impl DemSystem {
             time: 0.0,
             steps: 0,
         };
+        sys.rebuild_constants();
         sys.compute_forces(0.0);
+        sys.assemble_totals();
         Ok(sys)
     }
 
@@ -782,6 +791,7 @@ impl DemSystem {
         apply(&mut self.bond_torque, order);
         apply(&mut self.contact_force, order);
         apply(&mut self.contact_torque, order);
+        self.rebuild_constants();
         for (j, &id) in self.spheres.id.iter().enumerate() {
             self.id_to_index[id as usize] = j;
         }
@@ -839,14 +849,23 @@ impl DemSystem {
         Ok(stats)
     }
 
+    /// Rebuilds the per-sphere constants of the integrator (the half-kick factors and weights).
+    fn rebuild_constants(&mut self) {
+        let h = 0.5 * self.config.dt;
+        let g = self.config.gravity;
+        let s = &self.spheres;
+        self.kick = (0..s.len())
+            .map(|k| [h / s.mass[k], h / s.inertia[k]])
+            .collect();
+        self.weight = s.mass.iter().map(|&m| m * g).collect();
+    }
+
     /// One velocity-Verlet step (module docs).
     pub fn step(&mut self) -> Result<StepStats, DemError> {
         let dt = self.config.dt;
-        let h = 0.5 * dt;
         {
             let s = &mut self.spheres;
-            let (force, torque, mass, inertia, fixity) =
-                (&s.force, &s.torque, &s.mass, &s.inertia, &s.fixity);
+            let (force, torque, kick, fixity) = (&s.force, &s.torque, &self.kick, &s.fixity);
             par::for_each_mut4(
                 &mut s.velocity,
                 &mut s.omega,
@@ -854,45 +873,92 @@ impl DemSystem {
                 &mut s.orientation,
                 |k, v, w, x, q| {
                     let fx = fixity[k];
+                    let [hv, hw] = kick[k];
                     if !fx.translation {
-                        *v += force[k] * (h / mass[k]);
+                        *v += force[k] * hv;
                     }
                     if !fx.rotation {
-                        *w += torque[k] * (h / inertia[k]);
+                        *w += torque[k] * hw;
                     }
                     *x += *v * dt;
                     if *w != DVec3::ZERO {
-                        *q = (DQuat::from_scaled_axis(*w * dt) * *q).normalize();
+                        *q = (rotation(*w * dt) * *q).normalize();
                     }
                 },
             );
         }
         let broken = self.compute_forces(dt);
-        {
-            let s = &mut self.spheres;
-            let (force, torque, mass, inertia, fixity) =
-                (&s.force, &s.torque, &s.mass, &s.inertia, &s.fixity);
-            par::for_each_mut2(&mut s.velocity, &mut s.omega, |k, v, w| {
-                let fx = fixity[k];
-                if !fx.translation {
-                    *v += force[k] * (h / mass[k]);
-                }
-                if !fx.rotation {
-                    *w += torque[k] * (h / inertia[k]);
-                }
-            });
-        }
         self.steps += 1;
         self.time += dt;
-        self.check_stability()?;
+        if self.finish_step() {
+            self.check_stability()?;
+        }
         Ok(StepStats {
             contacts: self.last_contacts,
             bonds_broken: broken,
         })
     }
 
-    /// Forces and torques of the current state, history increments over `dt`; returns the
-    /// number of bonds that broke.
+    /// One sweep ending the step: the totals (as [`DemSystem::assemble_totals`]), the second
+    /// half kick and the cheap stability screen; true when some sphere fails the screen
+    /// ([`DemSystem::check_stability`] then diagnoses).
+    fn finish_step(&mut self) -> bool {
+        let vmax = self.max_speed;
+        let (lo, hi) = (self.config.domain_min, self.config.domain_max);
+        let has_bonds = !self.bonds.is_empty();
+        let s = &mut self.spheres;
+        let (bf, bt, cf, ct) = (
+            &self.bond_force,
+            &self.bond_torque,
+            &self.contact_force,
+            &self.contact_torque,
+        );
+        let (ef, et, weight, kick, fixity, pos, rad) = (
+            &s.external_force,
+            &s.external_torque,
+            &self.weight,
+            &self.kick,
+            &s.fixity,
+            &s.position,
+            &s.radius,
+        );
+        par::for_each_mut4_any(
+            &mut s.force,
+            &mut s.torque,
+            &mut s.velocity,
+            &mut s.omega,
+            |k, f, t, v, w| {
+                // Without bonds the bond sums are +0 (never written): the same sums bitwise.
+                let (b_f, b_t) = if has_bonds {
+                    (bf[k], bt[k])
+                } else {
+                    (DVec3::ZERO, DVec3::ZERO)
+                };
+                *f = (b_f + cf[k]) + ef[k] + weight[k];
+                *t = (b_t + ct[k]) + et[k];
+                let fx = fixity[k];
+                let [hv, hw] = kick[k];
+                if !fx.translation {
+                    *v += *f * hv;
+                }
+                if !fx.rotation {
+                    *w += *t * hw;
+                }
+                let x = pos[k];
+                !(x.is_finite()
+                    && v.is_finite()
+                    && w.is_finite()
+                    && v.length() <= vmax
+                    && w.length() * rad[k] <= vmax)
+                    || x.cmplt(lo).any()
+                    || x.cmpgt(hi).any()
+            },
+        )
+    }
+
+    /// Bond and contact forces and torques of the current state, history increments over
+    /// `dt`; returns the number of bonds that broke (the totals follow in
+    /// [`DemSystem::assemble_totals`] or [`DemSystem::finish_step`]).
     fn compute_forces(&mut self, dt: f64) -> usize {
         let s = &self.spheres;
         let end = |k: usize| BondEnd {
@@ -919,7 +985,8 @@ impl DemSystem {
                 self.update_exclusions();
             }
         }
-        {
+        if !self.bonds.is_empty() {
+            // (Without bonds the bond sums stay +0 from construction.)
             let (bonds, inc) = (&self.bonds, &self.incidence);
             par::for_each_mut2(&mut self.bond_force, &mut self.bond_torque, |k, f, t| {
                 let (mut ff, mut tt) = (DVec3::ZERO, DVec3::ZERO);
@@ -947,7 +1014,6 @@ impl DemSystem {
                 &mut self.contact_torque,
             )
         });
-        self.assemble_totals();
         broken_now
     }
 
@@ -971,7 +1037,6 @@ impl DemSystem {
 
     /// `force = (bond + contact) + external + m g`, `torque = (bond + contact) + external`.
     fn assemble_totals(&mut self) {
-        let g = self.config.gravity;
         let s = &mut self.spheres;
         let (bf, bt, cf, ct) = (
             &self.bond_force,
@@ -979,9 +1044,9 @@ impl DemSystem {
             &self.contact_force,
             &self.contact_torque,
         );
-        let (ef, et, mass) = (&s.external_force, &s.external_torque, &s.mass);
+        let (ef, et, weight) = (&s.external_force, &s.external_torque, &self.weight);
         par::for_each_mut2(&mut s.force, &mut s.torque, |k, f, t| {
-            *f = (bf[k] + cf[k]) + ef[k] + mass[k] * g;
+            *f = (bf[k] + cf[k]) + ef[k] + weight[k];
             *t = (bt[k] + ct[k]) + et[k];
         });
     }
@@ -1125,6 +1190,30 @@ impl DemSystem {
 /// Rejects any pair of spheres, not bonded to each other, whose centres are closer than the
 /// sum of their radii (1e-9 relative tolerance for touching spheres). Linked cells of size
 /// 2 r_max; the reported pair is the first found in id order.
+/// The unit quaternion of the rotation by the vector `phi` (angle `|phi|` about `phi/|phi|`),
+/// `exp(phi/2)` = `(cos(|phi|/2), sin(|phi|/2) phi/|phi|)`, without trigonometry or a square
+/// root for the small angles of a DEM step: with `a² = |phi|²/4 < 0.01` both `cos a` and
+/// `sin(a)/a` are their Taylor series in `a²` through `a¹⁰`, whose first omitted terms
+/// (`a¹²/12!`, `a¹²/13!`) are below `2.1e-21`, far under the f64 rounding of the result (the
+/// same quaternion as [`DQuat::from_scaled_axis`] to a few ulp); larger angles take that
+/// exact form. Orientations are outputs only (no force depends on them).
+fn rotation(phi: DVec3) -> DQuat {
+    let x = 0.25 * phi.length_squared();
+    if x < 0.01 {
+        // cos a = Σ (-x)^k/(2k)!, sin(a)/a = Σ (-x)^k/(2k+1)!, k = 0..5, Horner in x = a².
+        let c = 1.0
+            - x * (1.0 / 2.0
+                - x * (1.0 / 24.0 - x * (1.0 / 720.0 - x * (1.0 / 40320.0 - x / 3628800.0))));
+        let sa = 1.0
+            - x * (1.0 / 6.0
+                - x * (1.0 / 120.0 - x * (1.0 / 5040.0 - x * (1.0 / 362880.0 - x / 39916800.0))));
+        let v = phi * (0.5 * sa);
+        DQuat::from_xyzw(v.x, v.y, v.z, c)
+    } else {
+        DQuat::from_scaled_axis(phi)
+    }
+}
+
 /// Relative overlap with a wall tolerated at start (a sphere placed exactly touching a wall is
 /// fine; one placed inside it is an input error, not a huge first-step force).
 const WALL_OVERLAP_TOLERANCE: f64 = 1e-6;
