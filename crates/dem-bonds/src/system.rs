@@ -903,7 +903,10 @@ impl DemSystem {
     /// half kick and the cheap stability screen; true when some sphere fails the screen
     /// ([`DemSystem::check_stability`] then diagnoses).
     fn finish_step(&mut self) -> bool {
-        let vmax = self.max_speed;
+        // A screen without square roots that flags a superset of the spheres failing the
+        // exact check (bound shrunk by 1e-9 against the rounding of the squares; NaN fails
+        // every comparison, so non-finite states and positions are flagged too).
+        let v2max = self.max_speed * self.max_speed * (1.0 - 1e-9);
         let (lo, hi) = (self.config.domain_min, self.config.domain_max);
         let has_bonds = !self.bonds.is_empty();
         let s = &mut self.spheres;
@@ -944,14 +947,11 @@ impl DemSystem {
                 if !fx.rotation {
                     *w += *t * hw;
                 }
-                let x = pos[k];
-                !(x.is_finite()
-                    && v.is_finite()
-                    && w.is_finite()
-                    && v.length() <= vmax
-                    && w.length() * rad[k] <= vmax)
-                    || x.cmplt(lo).any()
-                    || x.cmpgt(hi).any()
+                let (x, r) = (pos[k], rad[k]);
+                !((v.length_squared() <= v2max)
+                    & (w.length_squared() * (r * r) <= v2max)
+                    & x.cmpge(lo).all()
+                    & x.cmple(hi).all())
             },
         )
     }
