@@ -7,7 +7,7 @@
 
 use fluid_ib::bench_cases::{
     CAVITY_LENGTH, CavityConfig, LID_SPEED, MicrochannelConfig, centreline_profiles,
-    compare_profiles, read_foam_vector_field, run_cavity3d, run_microchannel,
+    compare_profiles, read_foam_vector_field, read_icofoam_log, run_cavity3d, run_microchannel,
 };
 use fluid_ib::{SolverKind, TimeScheme};
 
@@ -30,7 +30,7 @@ fn main() {
         cfg.dt_max = env("RODFLOW_DT_MAX", cfg.dt_max);
         cfg.length = env("RODFLOW_LENGTH", cfg.length);
         let f = run_microchannel(&cfg, threads).expect("microchannel");
-        println!("{f:#?}");
+        println!("{f:?}");
         println!(
             "Q error {:.4e}; explicit-viscosity steps for the same simulated time: {:.3e}",
             f.relative_error(),
@@ -59,7 +59,19 @@ fn main() {
     cfg.solvers.pressure = kind("RODFLOW_PSOLVER");
     let (s, f) = run_cavity3d(&cfg, threads).expect("cavity");
     println!("{cfg:?}");
-    println!("{f:#?}");
+    println!("{f:?}");
+    if let Ok(path) = std::env::var("RODFLOW_FOAMLOG") {
+        let log = read_icofoam_log(path.as_ref()).expect("icoFoam log");
+        println!("{log:?}");
+        let ico = (f.cells * log.steps) as f64 / log.cpu_seconds;
+        let ours = f
+            .step_cpu_seconds
+            .map_or(f64::NAN, |c| (f.cells * f.steps) as f64 / c);
+        println!(
+            "CPU-time rates: rodflow {ours:.4e} cell-steps/s, icoFoam {ico:.4e} cell-steps/s, ratio {:.2}×",
+            ours / ico
+        );
+    }
     if let Ok(path) = std::env::var("RODFLOW_FOAM") {
         let foam = read_foam_vector_field(path.as_ref(), f.cells).expect("foam field");
         let ours = centreline_profiles(&s.cell_velocities(), cfg.n, CAVITY_LENGTH);
@@ -67,15 +79,26 @@ fn main() {
         for c in compare_profiles("cavity3d vs icoFoam", &ours, &theirs, LID_SPEED) {
             println!("{}", c.describe());
         }
-        let whole = s
-            .cell_velocities()
-            .iter()
-            .zip(&foam)
-            .map(|(a, b)| (*a - *b).abs().max_element())
-            .fold(0.0, f64::max);
+        let ours_cells = s.cell_velocities();
+        let (mut worst, mut at, mut sq) = (0.0f64, 0usize, 0.0);
+        for (i, (a, b)) in ours_cells.iter().zip(&foam).enumerate() {
+            let d = (*a - *b).abs().max_element();
+            sq += (*a - *b).length_squared();
+            if d > worst {
+                worst = d;
+                at = i;
+            }
+        }
+        let n = cfg.n;
         println!(
-            "max |Δu_i| over the whole field / U_lid: {:.4e}",
-            whole / LID_SPEED
+            "whole field: max |Δu_i| / U_lid = {:.4e} at cell ({}, {}, {}) (ours {:?}, icoFoam {:?}); rms |Δu| / U_lid = {:.4e}",
+            worst / LID_SPEED,
+            at % n,
+            (at / n) % n,
+            at / (n * n),
+            ours_cells[at],
+            foam[at],
+            (sq / foam.len() as f64).sqrt() / LID_SPEED
         );
         if env("RODFLOW_PRINT", 0) == 1 {
             for j in 0..cfg.n {

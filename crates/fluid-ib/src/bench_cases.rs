@@ -7,6 +7,8 @@
 //!   memory per cell, solver iterations and the continuity error after the projection.
 //! * [`cavity3d_vs_icofoam`]: centreline velocity profiles at t = 0.1 s against icoFoam's
 //!   `0.1/U` ([`read_foam_vector_field`]), max |Δ| / U_lid ≤ 1 % (issue #3).
+//! * [`read_icofoam_log`]: icoFoam's own figures (CPU time, iterations, continuity error)
+//!   from its log, for the ratio at equal footing (CPU time: little affected by other load).
 //! * [`run_microchannel`]: a 20 µm × 40 µm duct at h = 0.5 µm driven by a pressure drop or a
 //!   body force, run to steady state (flow rate changing by < 1e-4 per step) with the
 //!   implicit viscous step at large Δt; flow rate against the series solution
@@ -55,9 +57,9 @@ pub enum BenchError {
         /// The pool builder's message.
         reason: String,
     },
-    /// An OpenFOAM field file could not be read or parsed.
-    #[error("OpenFOAM field `{path}`: {reason}")]
-    FoamField {
+    /// An OpenFOAM file (field or log) could not be read or parsed.
+    #[error("OpenFOAM file `{path}`: {reason}")]
+    FoamFile {
         /// The file (or `"<text>"` for in-memory input).
         path: String,
         /// What is wrong.
@@ -388,7 +390,7 @@ pub fn parse_foam_vector_field(
     cells: usize,
     origin: &str,
 ) -> Result<Vec<DVec3>, BenchError> {
-    let err = |reason: String| BenchError::FoamField {
+    let err = |reason: String| BenchError::FoamFile {
         path: origin.to_string(),
         reason,
     };
@@ -460,11 +462,84 @@ pub fn parse_foam_vector_field(
 /// Reads an OpenFOAM ascii `volVectorField` file (e.g. icoFoam's `0.1/U`) with `cells`
 /// cells; see [`parse_foam_vector_field`].
 pub fn read_foam_vector_field(path: &Path, cells: usize) -> Result<Vec<DVec3>, BenchError> {
-    let text = std::fs::read_to_string(path).map_err(|e| BenchError::FoamField {
+    let text = std::fs::read_to_string(path).map_err(|e| BenchError::FoamFile {
         path: path.display().to_string(),
         reason: e.to_string(),
     })?;
     parse_foam_vector_field(&text, cells, &path.display().to_string())
+}
+
+/// Figures parsed from an icoFoam log (`log.icoFoam` of the anchor run).
+#[derive(Debug, Clone, PartialEq)]
+pub struct IcoFoamLog {
+    /// Time steps (`Time = …` lines).
+    pub steps: usize,
+    /// Last `ExecutionTime` (s): OpenFOAM's `elapsedCpuTime`, the process CPU time, little
+    /// affected by other load on the machine.
+    pub cpu_seconds: f64,
+    /// Last `ClockTime` (s, whole seconds): wall time.
+    pub clock_seconds: f64,
+    /// Mean PCG iterations per step, summed over the PISO correctors.
+    pub pressure_iterations: f64,
+    /// Mean smoothSolver iterations per step, summed over Ux, Uy, Uz.
+    pub velocity_iterations: f64,
+    /// Last "time step continuity errors : sum local" (`Δt ⟨|∇·φ|⟩_V`).
+    pub continuity_error: f64,
+}
+
+/// Parses an icoFoam log; `origin` names the source in errors.
+pub fn parse_icofoam_log(text: &str, origin: &str) -> Result<IcoFoamLog, BenchError> {
+    let err = |reason: String| BenchError::FoamFile {
+        path: origin.to_string(),
+        reason,
+    };
+    let after = |line: &str, key: &str| -> Option<f64> {
+        let rest = &line[line.find(key)? + key.len()..];
+        rest.trim_start()
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .next()?
+            .parse()
+            .ok()
+    };
+    let mut log = IcoFoamLog {
+        steps: 0,
+        cpu_seconds: f64::NAN,
+        clock_seconds: f64::NAN,
+        pressure_iterations: 0.0,
+        velocity_iterations: 0.0,
+        continuity_error: f64::NAN,
+    };
+    for line in text.lines() {
+        if line.starts_with("Time = ") {
+            log.steps += 1;
+        } else if line.starts_with("ExecutionTime") {
+            log.cpu_seconds = after(line, "ExecutionTime =").unwrap_or(f64::NAN);
+            log.clock_seconds = after(line, "ClockTime =").unwrap_or(f64::NAN);
+        } else if line.contains("Solving for p,") {
+            log.pressure_iterations += after(line, "No Iterations").unwrap_or(f64::NAN);
+        } else if line.contains("Solving for U") {
+            log.velocity_iterations += after(line, "No Iterations").unwrap_or(f64::NAN);
+        } else if line.contains("continuity errors") {
+            log.continuity_error = after(line, "sum local =").unwrap_or(f64::NAN);
+        }
+    }
+    if log.steps == 0 || !log.cpu_seconds.is_finite() {
+        return Err(err(
+            "no `Time =` steps with an `ExecutionTime` (not an icoFoam log?)".into(),
+        ));
+    }
+    log.pressure_iterations /= log.steps as f64;
+    log.velocity_iterations /= log.steps as f64;
+    Ok(log)
+}
+
+/// Reads an icoFoam log file; see [`parse_icofoam_log`].
+pub fn read_icofoam_log(path: &Path) -> Result<IcoFoamLog, BenchError> {
+    let text = std::fs::read_to_string(path).map_err(|e| BenchError::FoamFile {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    parse_icofoam_log(&text, &path.display().to_string())
 }
 
 /// Issue #3 agreement check: runs the anchor cavity ([`CavityConfig::anchor`], current

@@ -1,12 +1,13 @@
 //! Smoke tests of the bench cases (`fluid_ib::bench_cases`) at tiny sizes, asserting physics
-//! (never speed): the cavity's mass conservation, symmetry, flow structure and continuity; the OpenFOAM
-//! field reader and the profile comparison used against icoFoam; the microchannel's flow rate
+//! (never speed): the cavity's mass conservation, symmetry, flow structure and continuity;
+//! the OpenFOAM field and log readers and the profile comparison used against icoFoam; the
+//! microchannel's flow rate
 //! against the series solution (REFERENCES.md C1) and its steps to steady state.
 
 use fluid_ib::bench_cases::{
     BenchError, CAVITY_LENGTH, CavityConfig, ChannelDrive, LID_SPEED, MicrochannelConfig,
     centreline_profiles, compare_profiles, microchannel_checks, parse_foam_vector_field,
-    run_cavity3d, run_microchannel,
+    parse_icofoam_log, run_cavity3d, run_microchannel,
 };
 use glam::DVec3;
 use validation::{Check, Tolerance, assert_checks};
@@ -216,7 +217,7 @@ fn foam_reader_and_profile_comparison() {
     let u = parse_foam_vector_field("internalField   uniform (0 0 1);", 5, "<u>").expect("uniform");
     assert_eq!(u, vec![DVec3::Z; 5]);
     match parse_foam_vector_field(&text, 7, "<wrong size>") {
-        Err(BenchError::FoamField { path, reason }) => {
+        Err(BenchError::FoamFile { path, reason }) => {
             assert_eq!(path, "<wrong size>");
             assert!(reason.contains("216") && reason.contains('7'), "{reason}");
         }
@@ -226,11 +227,87 @@ fn foam_reader_and_profile_comparison() {
     assert_ne!(bad, text);
     assert!(matches!(
         parse_foam_vector_field(&bad, n * n * n, "<bad>"),
-        Err(BenchError::FoamField { .. })
+        Err(BenchError::FoamFile { .. })
     ));
     assert!(matches!(
         parse_foam_vector_field("nothing here", 1, "<none>"),
-        Err(BenchError::FoamField { .. })
+        Err(BenchError::FoamFile { .. })
+    ));
+}
+
+/// Two steps of the anchor's `log.icoFoam` (OpenFOAM v1912), verbatim.
+const ICOFOAM_LOG: &str = "\
+Time = 0.001
+
+Courant Number mean: 0 max: 0
+smoothSolver:  Solving for Ux, Initial residual = 1, Final residual = 9.49738e-06, No Iterations 52
+smoothSolver:  Solving for Uy, Initial residual = 0, Final residual = 0, No Iterations 0
+smoothSolver:  Solving for Uz, Initial residual = 0, Final residual = 0, No Iterations 0
+DICPCG:  Solving for p, Initial residual = 1, Final residual = 0.0417419, No Iterations 52
+time step continuity errors : sum local = 2.49786e-05, global = -5.12852e-22, cumulative = -5.12852e-22
+DICPCG:  Solving for p, Initial residual = 0.719088, Final residual = 8.71357e-07, No Iterations 177
+time step continuity errors : sum local = 7.18004e-10, global = 1.14675e-21, cumulative = 6.33893e-22
+ExecutionTime = 2.34 s  ClockTime = 2 s
+
+Time = 0.002
+
+Courant Number mean: 0.0359016 max: 0.461303
+smoothSolver:  Solving for Ux, Initial residual = 0.155718, Final residual = 9.0377e-06, No Iterations 54
+smoothSolver:  Solving for Uy, Initial residual = 0.347371, Final residual = 8.61528e-06, No Iterations 60
+smoothSolver:  Solving for Uz, Initial residual = 0.975771, Final residual = 9.37017e-06, No Iterations 62
+DICPCG:  Solving for p, Initial residual = 0.68917, Final residual = 0.0288854, No Iterations 49
+time step continuity errors : sum local = 2.87406e-05, global = 3.8114e-20, cumulative = 3.87479e-20
+DICPCG:  Solving for p, Initial residual = 0.607641, Final residual = 8.89972e-07, No Iterations 175
+time step continuity errors : sum local = 8.82285e-10, global = -2.25951e-20, cumulative = 1.61528e-20
+ExecutionTime = 4.47 s  ClockTime = 4 s
+
+End
+";
+
+#[test]
+fn icofoam_log_parser() {
+    let log = parse_icofoam_log(ICOFOAM_LOG, "<log>").expect("parse");
+    assert_eq!(log.steps, 2);
+    assert_checks(&[
+        Check::new(
+            "icoFoam log",
+            "CPU time (s)",
+            4.47,
+            log.cpu_seconds,
+            Tolerance::Absolute(0.0),
+        ),
+        Check::new(
+            "icoFoam log",
+            "clock time (s)",
+            4.0,
+            log.clock_seconds,
+            Tolerance::Absolute(0.0),
+        ),
+        Check::new(
+            "icoFoam log",
+            "p iterations per step",
+            (52.0 + 177.0 + 49.0 + 175.0) / 2.0,
+            log.pressure_iterations,
+            Tolerance::Absolute(0.0),
+        ),
+        Check::new(
+            "icoFoam log",
+            "U iterations per step",
+            (52.0 + 54.0 + 60.0 + 62.0) / 2.0,
+            log.velocity_iterations,
+            Tolerance::Absolute(0.0),
+        ),
+        Check::new(
+            "icoFoam log",
+            "last continuity error",
+            8.82285e-10,
+            log.continuity_error,
+            Tolerance::Absolute(0.0),
+        ),
+    ]);
+    assert!(matches!(
+        parse_icofoam_log("Time = 0.1\n", "<no cpu>"),
+        Err(BenchError::FoamFile { .. })
     ));
 }
 
