@@ -378,10 +378,8 @@ impl ContactKinematics {
         }
         let dist = dist2.sqrt();
         let overlap = rsum - dist;
-        // One division for the three components (as LIGGGHTS' `rinv = 1/r; en = del*rinv`).
-        let inv_dist = 1.0 / dist;
         Some(ContactKinematics {
-            normal: d * inv_dist,
+            normal: d / dist,
             overlap,
             r_eff: r_i * r_j / rsum,
             m_eff: m_i * m_j / (m_i + m_j),

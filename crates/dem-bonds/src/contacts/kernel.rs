@@ -141,6 +141,14 @@ impl V {
         }
     }
     #[inline(always)]
+    fn div(self, s: F) -> V {
+        V {
+            x: self.x / s,
+            y: self.y / s,
+            z: self.z / s,
+        }
+    }
+    #[inline(always)]
     fn dot(self, o: V) -> F {
         (self.x * o.x) + (self.y * o.y) + (self.z * o.z)
     }
@@ -300,7 +308,7 @@ pub(crate) fn pair_batch(
         let dist2 = d.dot(d);
         let dist = dist2.sqrt();
         let overlap = rsum - dist;
-        let n = d.scale(F::splat(1.0) / dist);
+        let n = d.div(dist);
         let consts: [&PairConst; LANES] = hk.map(|h| &pc[h]);
         let r_eff = F(consts.map(|c| c.r_eff));
         let m_eff = F(consts.map(|c| c.m_eff));
