@@ -109,6 +109,7 @@ fn poisson(n: usize) -> Stencil {
             }
         }
     }
+    a.finalize();
     a
 }
 

@@ -6,8 +6,9 @@
 //! `RODFLOW_FOAM=<case>/0.1/U` also prints the centreline agreement with icoFoam.
 
 use fluid_ib::bench_cases::{
-    CAVITY_LENGTH, CavityConfig, LID_SPEED, MicrochannelConfig, centreline_profiles,
-    compare_profiles, read_foam_vector_field, read_icofoam_log, run_cavity3d, run_microchannel,
+    CAVITY_LENGTH, CavityConfig, LID_SPEED, MicrochannelConfig, cavity3d_solver,
+    centreline_profiles, compare_profiles, read_foam_vector_field, read_icofoam_log, run_cavity3d,
+    run_microchannel,
 };
 use fluid_ib::{SolverKind, TimeScheme};
 
@@ -36,6 +37,24 @@ fn main() {
             f.relative_error(),
             f.simulated_time / f.explicit_dt_limit
         );
+        return;
+    }
+    if case == "helmholtz" {
+        helmholtz(env("RODFLOW_N", 64));
+        return;
+    }
+    if case == "stats" {
+        // Per-step solver reports of the anchor cavity (one thread).
+        let cfg = CavityConfig::anchor();
+        let mut s = cavity3d_solver(&cfg).expect("cavity");
+        for step in 1..=cfg.steps {
+            s.advance(cfg.dt, &[]).expect("step");
+            if step <= 3 || step % 20 == 0 {
+                let st = s.last_stats();
+                println!("step {step}: velocity {:?}", st.velocity);
+                println!("step {step}: pressure {:?}", st.pressure);
+            }
+        }
         return;
     }
     let mut cfg = CavityConfig::anchor();
@@ -108,5 +127,203 @@ fn main() {
                 );
             }
         }
+    }
+}
+
+/// The x-momentum (Helmholtz) operator of the anchor cavity at `n³` cells: BDF2 shift
+/// `1.5/Δt`, Δt = 1 ms, ν = 0.01 m²/s, ρ = 1; fixed faces on x = 0, L; wall closures at
+/// distance h/2 on the four tangential walls.
+fn u_operator(n: usize) -> fluid_ib::stencil::Stencil {
+    use fluid_ib::grid::Dims;
+    let h = CAVITY_LENGTH / n as f64;
+    let nu = 0.01;
+    let shift = 1.5 / 1e-3;
+    let dims = Dims {
+        n: [n + 1, n, n],
+        periodic: [false; 3],
+    };
+    let mut a = fluid_ib::stencil::Stencil::identity(dims);
+    a.shift = shift;
+    let link = nu * h;
+    let interior = shift * h * h * h + 6.0 * link;
+    a.fixed_diag = interior;
+    for idx in 0..dims.len() {
+        let [i, j, k] = dims.ijk(idx);
+        if i == 0 || i == n {
+            a.diag[idx] = interior;
+            continue;
+        }
+        a.active[idx] = true;
+        a.vol[idx] = h * h * h;
+        let mut d = shift * h * h * h + 2.0 * link; // x links (to fixed faces folded in)
+        for m in [j, k] {
+            d += if m == 0 || m + 1 == n {
+                3.0 * link
+            } else {
+                2.0 * link
+            };
+        }
+        a.diag[idx] = d;
+        if i + 1 < n {
+            a.w[0][idx] = link;
+        }
+        if j + 1 < n {
+            a.w[1][idx] = link;
+        }
+        if k + 1 < n {
+            a.w[2][idx] = link;
+        }
+    }
+    a.finalize();
+    a
+}
+
+/// Conjugate gradients with a symmetric preconditioner `prec(r, z)`; returns iterations.
+fn pcg(
+    a: &fluid_ib::stencil::Stencil,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    prec: &mut dyn FnMut(&[f64], &mut [f64]),
+) -> usize {
+    use fluid_ib::stencil::{axpy, dot, norm, xpby};
+    let n = b.len();
+    let bn = norm(b);
+    let mut r = vec![0.0; n];
+    a.residual(b, x, &mut r);
+    if norm(&r) <= tol * bn {
+        return 0;
+    }
+    let mut z = vec![0.0; n];
+    prec(&r, &mut z);
+    let mut p = z.clone();
+    let mut q = vec![0.0; n];
+    let mut rz = dot(&r, &z);
+    for it in 1..=500 {
+        a.apply(&p, &mut q);
+        let alpha = rz / dot(&p, &q);
+        axpy(alpha, &p, x);
+        axpy(-alpha, &q, &mut r);
+        if norm(&r) <= tol * bn {
+            return it;
+        }
+        prec(&r, &mut z);
+        let rz1 = dot(&r, &z);
+        xpby(&z, rz1 / rz, &mut p);
+        rz = rz1;
+    }
+    usize::MAX
+}
+
+/// Solver choices for the momentum systems of the anchor cavity, on its x-momentum operator:
+/// iterations and time of one solve to relative residual 1e-5 from a developed-flow guess
+/// (relative residual ≈ 5e-5, as after step 40) and from zero (as in the first steps).
+fn helmholtz(n: usize) {
+    use fluid_ib::linsolve::{SolverOptions, make_solver};
+    use fluid_ib::stencil::{Nullspace, norm};
+    use std::time::Instant;
+    let a = u_operator(n);
+    let len = a.len();
+    let dims = a.dims;
+    let h = CAVITY_LENGTH / n as f64;
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut rnd = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let pi = std::f64::consts::PI;
+    let mut xt = vec![0.0; len];
+    let mut err = vec![0.0; len];
+    for idx in 0..len {
+        let [i, j, k] = dims.ijk(idx);
+        let (x, y, z) = (i as f64 * h, (j as f64 + 0.5) * h, (k as f64 + 0.5) * h);
+        let l = CAVITY_LENGTH;
+        if a.active[idx] {
+            xt[idx] = (pi * x / l).sin() * (2.0 * pi * y / l).sin() * (pi * z / l).sin();
+            err[idx] =
+                (pi * x / l).sin() * (pi * y / l).cos() * (3.0 * pi * z / l).sin() + 0.1 * rnd();
+        }
+    }
+    let mut b = vec![0.0; len];
+    a.apply(&xt, &mut b);
+    // Scale the guess error to a relative residual of 5e-5.
+    let mut r = vec![0.0; len];
+    a.apply(&err, &mut r);
+    let scale = 5e-5 * norm(&b) / norm(&r);
+    let tol = 1e-5;
+    let null = Nullspace::default();
+    for (label, from_zero) in [("developed guess", false), ("zero guess", true)] {
+        let x0: Vec<f64> = if from_zero {
+            vec![0.0; len]
+        } else {
+            xt.iter().zip(&err).map(|(t, e)| t + scale * e).collect()
+        };
+        println!("u-momentum {n}³ operator, {label}, tol {tol:e}:");
+        let time = |f: &mut dyn FnMut(&mut [f64]) -> usize| {
+            let mut best = f64::INFINITY;
+            let mut its = 0;
+            for _ in 0..5 {
+                let mut x = x0.clone();
+                let t = Instant::now();
+                its = f(&mut x);
+                best = best.min(t.elapsed().as_secs_f64());
+                let mut r = vec![0.0; len];
+                a.residual(&b, &x, &mut r);
+                assert!(norm(&r) <= 1.01 * tol * norm(&b), "not converged");
+            }
+            (its, best)
+        };
+        for (kind, sweeps) in [
+            (SolverKind::MgPcg, 2),
+            (SolverKind::MgPcg, 1),
+            (SolverKind::Multigrid, 2),
+            (SolverKind::Multigrid, 1),
+        ] {
+            let opt = SolverOptions {
+                smoothing_sweeps: sweeps,
+                ..SolverOptions::default()
+            };
+            let mut sv = make_solver(kind, &a, &null, &opt).expect("solver");
+            let (its, t) = time(&mut |x| {
+                sv.solve(&a, &b, x, tol, 200, "u")
+                    .expect("solve")
+                    .iterations
+            });
+            println!(
+                "  {kind:?} sweeps {sweeps}: {its} iterations, {:.3} ms",
+                1e3 * t
+            );
+        }
+        let inv: Vec<f64> = a.diag.iter().map(|d| 1.0 / d).collect();
+        let (its, t) = time(&mut |x| {
+            pcg(&a, &b, x, tol, &mut |r, z| {
+                z.iter_mut()
+                    .zip(r.iter().zip(&inv))
+                    .for_each(|(z, (r, d))| *z = r * d)
+            })
+        });
+        println!("  Jacobi-PCG: {its} iterations, {:.3} ms", 1e3 * t);
+        let (its, t) = time(&mut |x| {
+            pcg(&a, &b, x, tol, &mut |r, z| {
+                z.iter_mut().for_each(|v| *v = 0.0);
+                a.smooth(r, z, 1, false);
+                a.smooth(r, z, 1, true);
+            })
+        });
+        println!(
+            "  symmetric red-black GS-PCG: {its} iterations, {:.3} ms",
+            1e3 * t
+        );
+        let mut one = vec![0.0; len];
+        let t = Instant::now();
+        for _ in 0..20 {
+            a.apply(&xt, &mut one);
+        }
+        println!(
+            "  (one operator application: {:.3} ms)",
+            1e3 * t.elapsed().as_secs_f64() / 20.0
+        );
     }
 }
