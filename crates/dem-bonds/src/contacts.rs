@@ -522,11 +522,17 @@ fn add_sums(
     slot_of: &[u32],
     sum_f: &[DVec3],
     sum_t: &[DVec3],
+    assign: bool,
 ) {
     let n = sum_f.len().min(sum_t.len());
     let (sum_f, sum_t) = (&sum_f[..n], &sum_t[..n]);
     for ((f, t), &s) in force.iter_mut().zip(torque.iter_mut()).zip(slot_of) {
         let s = s as usize;
+        if assign {
+            // The caller's arrays as if zero-filled first (+0 + x, so −0 sums give +0).
+            *f = DVec3::ZERO;
+            *t = DVec3::ZERO;
+        }
         if s < n {
             *f += sum_f[s];
             *t += sum_t[s];
@@ -681,6 +687,30 @@ impl ContactModel {
         force: &mut [DVec3],
         torque: &mut [DVec3],
     ) -> ContactStats {
+        self.evaluate(spheres, dt, force, torque, false)
+    }
+
+    /// As [`ContactModel::accumulate`] into zeroed arrays, without the zero-fill: writes
+    /// `+0 + sum` per sphere (bitwise what zero-filling then accumulating gives).
+    pub(crate) fn assign(
+        &mut self,
+        spheres: &Spheres,
+        dt: f64,
+        force: &mut [DVec3],
+        torque: &mut [DVec3],
+    ) -> ContactStats {
+        self.evaluate(spheres, dt, force, torque, true)
+    }
+
+    /// [`ContactModel::accumulate`] (`assign` false) or [`ContactModel::assign`] (true).
+    fn evaluate(
+        &mut self,
+        spheres: &Spheres,
+        dt: f64,
+        force: &mut [DVec3],
+        torque: &mut [DVec3],
+        assign: bool,
+    ) -> ContactStats {
         let n = spheres.len();
         let force = &mut force[..n];
         let torque = &mut torque[..n];
@@ -760,14 +790,19 @@ impl ContactModel {
         // Add the per-sphere contact sums (formed from zero in slot order) to the caller's.
         let slot_of = self.neighbor.slot_of();
         let (sum_f, sum_t) = (&self.sum_f[..], &self.sum_t[..]);
+        if assign && slot_of.len() < n {
+            // Spheres without a slot get no sum (as in add_sums): zero as the fill would.
+            force[slot_of.len()..].fill(DVec3::ZERO);
+            torque[slot_of.len()..].fill(DVec3::ZERO);
+        }
         if parallel {
             force
                 .par_chunks_mut(1024)
                 .zip(torque.par_chunks_mut(1024))
                 .zip(slot_of.par_chunks(1024))
-                .for_each(|((f, t), so)| add_sums(f, t, so, sum_f, sum_t));
+                .for_each(|((f, t), so)| add_sums(f, t, so, sum_f, sum_t, assign));
         } else {
-            add_sums(force, torque, slot_of, sum_f, sum_t);
+            add_sums(force, torque, slot_of, sum_f, sum_t, assign);
         }
         stats.rebuilt = rebuilt;
         stats

@@ -1004,10 +1004,12 @@ impl DemSystem {
                 *t = tt;
             });
         }
-        self.contact_force.fill(DVec3::ZERO);
-        self.contact_torque.fill(DVec3::ZERO);
+        if self.contacts.is_none() {
+            self.contact_force.fill(DVec3::ZERO);
+            self.contact_torque.fill(DVec3::ZERO);
+        }
         self.last_contacts = self.contacts.as_mut().map(|c| {
-            c.accumulate(
+            c.assign(
                 &self.spheres,
                 dt,
                 &mut self.contact_force,
