@@ -77,9 +77,12 @@ where
     }
 }
 
-/// `f(k, &mut a[k], ..., &mut d[k])` for every k (equal lengths, every element visited);
-/// true when `f` returned true for some k (a boolean, so order-independent).
-pub(crate) fn for_each_mut4_any<A, B, C, D, F>(
+/// Chunk length of [`chunks_mut4_any`].
+pub(crate) const CHUNK: usize = MIN_LEN;
+
+/// `f(c, a_c, b_c, c_c, d_c)` for every chunk `c` of [`CHUNK`] elements (equal lengths, every
+/// chunk visited; rayon above the threshold); true when `f` returned true for some chunk.
+pub(crate) fn chunks_mut4_any<A, B, C, D, F>(
     a: &mut [A],
     b: &mut [B],
     c: &mut [C],
@@ -91,21 +94,25 @@ where
     B: Send,
     C: Send,
     D: Send,
-    F: Fn(usize, &mut A, &mut B, &mut C, &mut D) -> bool + Sync + Send,
+    F: Fn(usize, &mut [A], &mut [B], &mut [C], &mut [D]) -> bool + Sync + Send,
 {
     debug_assert!(a.len() == b.len() && b.len() == c.len() && c.len() == d.len());
     if a.len() < PAR_THRESHOLD {
-        a.iter_mut()
-            .zip(b.iter_mut())
-            .zip(c.iter_mut())
-            .zip(d.iter_mut())
+        a.chunks_mut(CHUNK)
+            .zip(b.chunks_mut(CHUNK))
+            .zip(c.chunks_mut(CHUNK))
+            .zip(d.chunks_mut(CHUNK))
             .enumerate()
             .fold(false, |acc, (k, (((w, x), y), z))| f(k, w, x, y, z) | acc)
     } else {
-        (a, b, c, d)
+        (
+            a.par_chunks_mut(CHUNK),
+            b.par_chunks_mut(CHUNK),
+            c.par_chunks_mut(CHUNK),
+            d.par_chunks_mut(CHUNK),
+        )
             .into_par_iter()
             .enumerate()
-            .with_min_len(MIN_LEN)
             .map(|(k, (w, x, y, z))| f(k, w, x, y, z))
             .reduce(|| false, |p, q| p | q)
     }

@@ -925,34 +925,64 @@ impl DemSystem {
             &s.position,
             &s.radius,
         );
-        par::for_each_mut4_any(
+        // Per chunk, every array sliced to the chunk's length (no bounds checks inside).
+        let chunk = |c: usize,
+                     f: &mut [DVec3],
+                     t: &mut [DVec3],
+                     v: &mut [DVec3],
+                     w: &mut [DVec3]|
+         -> bool {
+            let n = f.len();
+            let (t, v, w) = (&mut t[..n], &mut v[..n], &mut w[..n]);
+            let r0 = c * par::CHUNK;
+            let r = r0..r0 + n;
+            let (cf, ct, ef, et) = (
+                &cf[r.clone()],
+                &ct[r.clone()],
+                &ef[r.clone()],
+                &et[r.clone()],
+            );
+            let (weight, kick, fixity) = (&weight[r.clone()], &kick[r.clone()], &fixity[r.clone()]);
+            let (pos, rad) = (&pos[r.clone()], &rad[r.clone()]);
+            let (bf, bt) = if has_bonds {
+                (&bf[r.clone()], &bt[r])
+            } else {
+                (&[][..], &[][..])
+            };
+            let mut bad = false;
+            for i in 0..n {
+                // Without bonds the bond sums are +0 (never written): the same sums bitwise.
+                let (b_f, b_t) = if has_bonds {
+                    (bf[i], bt[i])
+                } else {
+                    (DVec3::ZERO, DVec3::ZERO)
+                };
+                let fi = (b_f + cf[i]) + ef[i] + weight[i];
+                let ti = (b_t + ct[i]) + et[i];
+                f[i] = fi;
+                t[i] = ti;
+                let fx = fixity[i];
+                let [hv, hw] = kick[i];
+                if !fx.translation {
+                    v[i] += fi * hv;
+                }
+                if !fx.rotation {
+                    w[i] += ti * hw;
+                }
+                let (x, r) = (pos[i], rad[i]);
+                bad |= !((v[i].length_squared() <= v2max)
+                    & (w[i].length_squared() * (r * r) <= v2max)
+                    & x.cmpge(lo).all()
+                    & x.cmple(hi).all());
+            }
+            bad
+        };
+        par::chunks_mut4_any(
             &mut s.force,
             &mut s.torque,
             &mut s.velocity,
             &mut s.omega,
-            |k, f, t, v, w| {
-                // Without bonds the bond sums are +0 (never written): the same sums bitwise.
-                let (b_f, b_t) = if has_bonds {
-                    (bf[k], bt[k])
-                } else {
-                    (DVec3::ZERO, DVec3::ZERO)
-                };
-                *f = (b_f + cf[k]) + ef[k] + weight[k];
-                *t = (b_t + ct[k]) + et[k];
-                let fx = fixity[k];
-                let [hv, hw] = kick[k];
-                if !fx.translation {
-                    *v += *f * hv;
-                }
-                if !fx.rotation {
-                    *w += *t * hw;
-                }
-                let (x, r) = (pos[k], rad[k]);
-                !((v.length_squared() <= v2max)
-                    & (w.length_squared() * (r * r) <= v2max)
-                    & x.cmpge(lo).all()
-                    & x.cmple(hi).all())
-            },
+            chunk,
         )
     }
 
