@@ -51,32 +51,6 @@ where
     }
 }
 
-/// `f(k, &mut a[k], &mut b[k], &mut c[k], &mut d[k])` for every k (equal lengths).
-pub(crate) fn for_each_mut4<A, B, C, D, F>(a: &mut [A], b: &mut [B], c: &mut [C], d: &mut [D], f: F)
-where
-    A: Send,
-    B: Send,
-    C: Send,
-    D: Send,
-    F: Fn(usize, &mut A, &mut B, &mut C, &mut D) + Sync + Send,
-{
-    debug_assert!(a.len() == b.len() && b.len() == c.len() && c.len() == d.len());
-    if a.len() < PAR_THRESHOLD {
-        a.iter_mut()
-            .zip(b.iter_mut())
-            .zip(c.iter_mut())
-            .zip(d.iter_mut())
-            .enumerate()
-            .for_each(|(k, (((w, x), y), z))| f(k, w, x, y, z));
-    } else {
-        (a, b, c, d)
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(MIN_LEN)
-            .for_each(|(k, (w, x, y, z))| f(k, w, x, y, z));
-    }
-}
-
 /// Chunk length of [`chunks_mut4_any`].
 pub(crate) const CHUNK: usize = MIN_LEN;
 

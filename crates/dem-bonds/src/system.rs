@@ -866,25 +866,41 @@ impl DemSystem {
         {
             let s = &mut self.spheres;
             let (force, torque, kick, fixity) = (&s.force, &s.torque, &self.kick, &s.fixity);
-            par::for_each_mut4(
+            // Per chunk, every array sliced to the chunk's length (no bounds checks inside).
+            let chunk = |c: usize,
+                         v: &mut [DVec3],
+                         w: &mut [DVec3],
+                         x: &mut [DVec3],
+                         q: &mut [DQuat]|
+             -> bool {
+                let n = v.len();
+                let (w, x, q) = (&mut w[..n], &mut x[..n], &mut q[..n]);
+                let r0 = c * par::CHUNK;
+                let r = r0..r0 + n;
+                let (force, torque) = (&force[r.clone()], &torque[r.clone()]);
+                let (kick, fixity) = (&kick[r.clone()], &fixity[r]);
+                for i in 0..n {
+                    let fx = fixity[i];
+                    let [hv, hw] = kick[i];
+                    if !fx.translation {
+                        v[i] += force[i] * hv;
+                    }
+                    if !fx.rotation {
+                        w[i] += torque[i] * hw;
+                    }
+                    x[i] += v[i] * dt;
+                    if w[i] != DVec3::ZERO {
+                        q[i] = (rotation(w[i] * dt) * q[i]).normalize();
+                    }
+                }
+                false
+            };
+            par::chunks_mut4_any(
                 &mut s.velocity,
                 &mut s.omega,
                 &mut s.position,
                 &mut s.orientation,
-                |k, v, w, x, q| {
-                    let fx = fixity[k];
-                    let [hv, hw] = kick[k];
-                    if !fx.translation {
-                        *v += force[k] * hv;
-                    }
-                    if !fx.rotation {
-                        *w += torque[k] * hw;
-                    }
-                    *x += *v * dt;
-                    if *w != DVec3::ZERO {
-                        *q = (rotation(*w * dt) * *q).normalize();
-                    }
-                },
+                chunk,
             );
         }
         let broken = self.compute_forces(dt);
