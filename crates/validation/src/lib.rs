@@ -91,8 +91,12 @@ impl Check {
     /// A one-line human-readable description with reference, measured, error and tolerance.
     pub fn describe(&self) -> String {
         let rule = match self.tolerance {
-            Tolerance::Relative(t) => format!("relative error {:.3e} (tolerance {t:.3e})", self.error()),
-            Tolerance::Absolute(t) => format!("absolute error {:.3e} (tolerance {t:.3e})", self.error()),
+            Tolerance::Relative(t) => {
+                format!("relative error {:.3e} (tolerance {t:.3e})", self.error())
+            }
+            Tolerance::Absolute(t) => {
+                format!("absolute error {:.3e} (tolerance {t:.3e})", self.error())
+            }
             Tolerance::AtLeast => "must be ≥ reference".to_string(),
             Tolerance::AtMost => "must be ≤ reference".to_string(),
         };
@@ -152,5 +156,9 @@ pub fn assert_checks(checks: &[Check]) {
             failed.push(c.describe());
         }
     }
-    assert!(failed.is_empty(), "validation failed:\n{}", failed.join("\n"));
+    assert!(
+        failed.is_empty(),
+        "validation failed:\n{}",
+        failed.join("\n")
+    );
 }
