@@ -393,10 +393,19 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
     );
     let t0 = Instant::now();
     let mut status = ("completed".to_string(), None);
-    let mut table = vec![format!(
+    // Sample rows go above the progress bar on a terminal, straight to stdout otherwise
+    // (indicatif draws nothing, not even `println`, when its target is hidden).
+    let emit = |row: &str| {
+        if bar.is_hidden() {
+            println!("{row}");
+        } else {
+            bar.println(row);
+        }
+    };
+    emit(&format!(
         "{:>10} {:>12} {:>12} {:>12} {:>9} {:>9} {:>12}",
         "t (s)", "E_kin (J)", "E_bond (J)", "E_total (J)", "contacts", "walls", "max v (m/s)"
-    )];
+    ));
     while sys.step_count() < total_steps {
         let n = chunk.min(total_steps - sys.step_count());
         match sys.advance(n) {
@@ -420,8 +429,7 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
                         .map(|v| v.length())
                         .fold(0.0, f64::max)
                 );
-                bar.println(&row);
-                table.push(row);
+                emit(&row);
                 bar.set_position(sys.step_count());
                 bar.set_message(format!("t = {:.4} / {end} s", sys.time()));
             }
@@ -471,9 +479,6 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
     };
     let file = out_dir.join("summary.json");
     std::fs::write(&file, serde_json::to_string_pretty(&summary)?)?;
-    if quiet {
-        println!("{}", table.join("\n"));
-    }
     println!(
         "summary ({}): t = {:.4} s in {} steps, {:.2} s wall, {:.3e} sphere-steps/s",
         summary.status, summary.time, summary.steps, wall, summary.sphere_steps_per_second
