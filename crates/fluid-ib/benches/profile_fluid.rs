@@ -43,6 +43,10 @@ fn main() {
         helmholtz(env("RODFLOW_N", 64));
         return;
     }
+    if case == "kernels" {
+        kernels(env("RODFLOW_N", 64));
+        return;
+    }
     if case == "stats" {
         // Per-step solver reports of the anchor cavity (one thread).
         let cfg = CavityConfig::anchor();
@@ -325,5 +329,48 @@ fn helmholtz(n: usize) {
             "  (one operator application: {:.3} ms)",
             1e3 * t.elapsed().as_secs_f64() / 20.0
         );
+    }
+}
+
+/// Wall time per call of the stencil kernels on the cavity's x-momentum operator, on 1 and 2
+/// threads (parallel efficiency of the kernels alone).
+fn kernels(n: usize) {
+    use fluid_ib::bench_cases::in_pool;
+    use fluid_ib::stencil::{axpy, dot};
+    use std::time::Instant;
+    let a = u_operator(n);
+    let len = a.len();
+    let x: Vec<f64> = (0..len)
+        .map(|i| ((i * 7919) % 1000) as f64 * 1e-3)
+        .collect();
+    let b = x.clone();
+    for threads in [1usize, 2] {
+        in_pool(threads, || {
+            let mut y = vec![0.0; len];
+            let mut z = x.clone();
+            // Best of 10 batches of 20 calls (the machine is shared).
+            let time = |f: &mut dyn FnMut()| {
+                f();
+                let mut best = f64::INFINITY;
+                for _ in 0..10 {
+                    let t = Instant::now();
+                    for _ in 0..20 {
+                        f();
+                    }
+                    best = best.min(1e3 * t.elapsed().as_secs_f64() / 20.0);
+                }
+                best
+            };
+            let ta = time(&mut || a.apply(&x, &mut y));
+            let tr = time(&mut || a.residual(&b, &x, &mut y));
+            let ts = time(&mut || a.smooth(&b, &mut z, 1, false));
+            let mut acc = 0.0;
+            let td = time(&mut || acc += dot(&x, &b));
+            let tx = time(&mut || axpy(1e-9, &x, &mut y));
+            println!(
+                "{n}³ u-operator, {threads} thread(s): apply {ta:.3} ms, residual {tr:.3} ms, RBGS sweep {ts:.3} ms, dot {td:.3} ms, axpy {tx:.3} ms ({acc:.1e})"
+            );
+        })
+        .expect("pool");
     }
 }
