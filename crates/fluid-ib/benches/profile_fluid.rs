@@ -43,6 +43,10 @@ fn main() {
         helmholtz(env("RODFLOW_N", 64));
         return;
     }
+    if case == "wake" {
+        wake();
+        return;
+    }
     if case == "kernels" {
         kernels(env("RODFLOW_N", 64));
         return;
@@ -370,6 +374,48 @@ fn kernels(n: usize) {
             println!(
                 "{n}³ u-operator, {threads} thread(s): apply {ta:.3} ms, residual {tr:.3} ms, RBGS sweep {ts:.3} ms, dot {td:.3} ms, axpy {tx:.3} ms ({acc:.1e})"
             );
+        })
+        .expect("pool");
+    }
+}
+
+/// Cost of a parallel region after a serial gap: a rayon worker that found no work for a
+/// while sleeps and must be woken, so short regions after a gap run mostly on the caller.
+fn wake() {
+    use fluid_ib::bench_cases::in_pool;
+    use rayon::prelude::*;
+    use std::time::Instant;
+    let n = 262_144;
+    let x: Vec<f64> = (0..n).map(|i| i as f64 * 1e-6).collect();
+    let mut y = vec![0.0; n];
+    let spin = |us: f64| {
+        let t = Instant::now();
+        while t.elapsed().as_secs_f64() < us * 1e-6 {
+            std::hint::spin_loop();
+        }
+    };
+    for threads in [1usize, 2] {
+        in_pool(threads, || {
+            for gap in [0.0, 20.0, 50.0, 200.0, 1000.0] {
+                let mut total = 0.0;
+                let reps = 200;
+                for _ in 0..reps {
+                    spin(gap);
+                    let t = Instant::now();
+                    y.par_chunks_mut(4096)
+                        .zip(x.par_chunks(4096))
+                        .for_each(|(a, b)| {
+                            for (p, q) in a.iter_mut().zip(b) {
+                                *p = (q * 1.000001).sqrt() + 0.5 * *p + 0.25;
+                            }
+                        });
+                    total += t.elapsed().as_secs_f64();
+                }
+                println!(
+                    "{threads} thread(s), serial gap {gap:6.0} µs: parallel region {:.1} µs",
+                    1e6 * total / reps as f64
+                );
+            }
         })
         .expect("pool");
     }
