@@ -31,6 +31,29 @@ fn main() {
     }
     let steps = env("RODFLOW_STEPS", 2000);
     let threads = env("RODFLOW_THREADS", 1) as usize;
+    if env("RODFLOW_SYSTEM", 0) == 3 {
+        // The full DemSystem on the settled deck (as `cargo xtask bench dem`): RODFLOW_THREADS
+        // threads, or 1, 2, 1, 2 threads on clones of one settled state when it is unset.
+        let settled = bench_cases::settled_deck(bench_cases::DECK_SPHERES, 15_000).expect("deck");
+        let list: Vec<usize> = match std::env::var("RODFLOW_THREADS") {
+            Ok(t) => vec![t.parse().unwrap_or(1)],
+            Err(_) => vec![1, 2, 1, 2],
+        };
+        for threads in list {
+            let mut sys = settled.clone();
+            let (c0, t0) = (cpu_seconds(), std::time::Instant::now());
+            let rate =
+                bench_cases::sphere_steps_per_second(&mut sys, steps, threads).expect("run");
+            let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
+            let ss = sys.spheres().len() as f64 * steps as f64;
+            println!(
+                "DemSystem settled, {threads} thread(s), {steps} steps: {rate:.3e} sphere-steps/s ({:.1} ns wall, {:.1} ns CPU per sphere-step)",
+                wall / ss * 1e9,
+                cpu / ss * 1e9
+            );
+        }
+        return;
+    }
     if env("RODFLOW_SYSTEM", 0) == 2 {
         // The full DemSystem from insertion for RODFLOW_STEPS steps (the deck's 20000 settle it).
         let mut sys = bench_cases::deck_system(bench_cases::DECK_SPHERES).expect("deck");

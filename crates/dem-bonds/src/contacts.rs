@@ -78,7 +78,7 @@ pub struct ContactStats {
 
 impl ContactStats {
     /// Combines the counters of two disjoint sets of contacts.
-    fn merge(self, o: Self) -> Self {
+    pub(crate) fn merge(self, o: Self) -> Self {
         Self {
             pair_contacts: self.pair_contacts + o.pair_contacts,
             wall_contacts: self.wall_contacts + o.wall_contacts,
@@ -196,36 +196,80 @@ struct FeatureHistory {
     history: TangentialHistory,
 }
 
-/// A pair's reaction on its second member, for the parallel gather (subtracted as force, added
-/// as torque).
-#[derive(Debug, Clone, Copy, Default)]
-struct Reaction {
-    force: DVec3,
-    torque: DVec3,
+/// Slot blocks of the pair pass (module docs, "Determinism and parallelism"): block `b` owns
+/// slots `slot[b]..slot[b + 1]`; its boundary layer `layer[b]..slot[b + 1]` holds the first
+/// members that have a pair reaching a later block.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct Plan {
+    /// Slot bounds (blocks + 1 entries, first 0, last the number of slots).
+    slot: Vec<usize>,
+    /// First slot of each block's boundary layer (`slot[b + 1]` when it has none).
+    layer: Vec<usize>,
+    /// Neighbour-list build the plan was made for.
+    build: u64,
 }
 
-impl Reaction {
-    /// The reaction of a non-touching pair: `x − (+0) = x` and `x + (−0) = x` hold bitwise for
-    /// every x, so gathering it changes nothing, exactly as the serial path that skips it.
-    const NONE: Reaction = Reaction {
-        force: DVec3::ZERO,
-        torque: DVec3::splat(-0.0),
-    };
-}
+impl Plan {
+    /// Blocks of about equal work (candidate pairs plus a per-sphere share) over the list.
+    fn new(nl: &NeighborList, blocks: usize) -> Plan {
+        let ps = nl.pair_start();
+        let pj = nl.pair_second_slot();
+        let n = ps.len().saturating_sub(1);
+        let blocks = blocks.clamp(1, n.max(1));
+        let work = |s: usize| ps[s] as usize + 2 * s;
+        let total = work(n);
+        let mut slot = Vec::with_capacity(blocks + 1);
+        slot.push(0usize);
+        for b in 1..blocks {
+            let target = total * b / blocks;
+            let (mut lo, mut hi) = (0usize, n);
+            while lo < hi {
+                let mid = (lo + hi) / 2;
+                if work(mid) < target {
+                    lo = mid + 1;
+                } else {
+                    hi = mid;
+                }
+            }
+            slot.push(lo.max(*slot.last().unwrap_or(&0)));
+        }
+        slot.push(n);
+        let layer = slot
+            .windows(2)
+            .map(|w| {
+                (w[0]..w[1])
+                    .find(|&s| {
+                        pj[ps[s] as usize..ps[s + 1] as usize]
+                            .iter()
+                            .any(|&t| t as usize >= w[1])
+                    })
+                    .unwrap_or(w[1])
+            })
+            .collect();
+        Plan {
+            slot,
+            layer,
+            build: nl.builds(),
+        }
+    }
 
-/// Per-slot sum of a sphere's own pairs, for the parallel gather (added).
-#[derive(Debug, Clone, Copy, Default)]
-struct OwnSum {
-    force: DVec3,
-    torque: DVec3,
-}
+    /// Number of blocks.
+    fn blocks(&self) -> usize {
+        self.slot.len().saturating_sub(1)
+    }
 
-impl OwnSum {
-    /// No own pairs: `x + (−0) = x` bitwise, as the serial path that adds nothing.
-    const NONE: OwnSum = OwnSum {
-        force: DVec3::splat(-0.0),
-        torque: DVec3::splat(-0.0),
-    };
+    /// Pair offsets `[main₀, edge₀, main₁, edge₁, …, end]` that split the pair arrays into each
+    /// block's main part and boundary layer.
+    fn pair_bounds(&self, nl: &NeighborList) -> Vec<usize> {
+        let ps = nl.pair_start();
+        let mut v = Vec::with_capacity(2 * self.blocks() + 1);
+        for b in 0..self.blocks() {
+            v.push(ps[self.slot[b]] as usize);
+            v.push(ps[self.layer[b]] as usize);
+        }
+        v.push(ps[*self.slot.last().unwrap_or(&0)] as usize);
+        v
+    }
 }
 
 /// Slots per chunk of the pair pass (the chunk's active contacts stay in L1/L2).
@@ -352,14 +396,17 @@ pub struct ContactModel {
     xr: Vec<kernel::Sphere4>,
     sum_f: Vec<DVec3>,
     sum_t: Vec<DVec3>,
-    reaction: Vec<Reaction>,
-    own: Vec<OwnSum>,
-    scratch: Vec<ActiveBuf>,
+    plan: Plan,
+    chunk_buf: Vec<ActiveBuf>,
+    edge_buf: Vec<ActiveBuf>,
+    edge_stats: Vec<ContactStats>,
+    identity_order: bool,
     built_ids: Vec<SphereId>,
     pending: Option<ContactState>,
 }
 
 /// Read-only view of everything a contact evaluation needs (sphere data in slot order).
+#[derive(Clone, Copy)]
 struct Ctx<'a> {
     rows: &'a [kernel::Row],
     xr: &'a [kernel::Sphere4],
@@ -475,6 +522,188 @@ impl Ctx<'_> {
     }
 }
 
+/// Adds the outputs of the touching pairs `act` / `out` (first members ascending) to the sums
+/// of slots `s0..s1` (`sum_f[s − s0]`): each reaction on a second member inside the range at
+/// once, each first member's own sum (formed from zero) after its group; reactions on second
+/// members at or past `s1` are left to the later block.
+fn apply_pairs(
+    act: &[kernel::Active],
+    out: &[kernel::PairOut],
+    s0: usize,
+    s1: usize,
+    sum_f: &mut [DVec3],
+    sum_t: &mut [DVec3],
+) {
+    let len = act.len().min(out.len());
+    let mut k = 0;
+    while k < len {
+        let s = act[k].s as usize;
+        let mut acc_f = DVec3::ZERO;
+        let mut acc_t = DVec3::ZERO;
+        while k < len && act[k].s as usize == s {
+            let o = &out[k];
+            let t = act[k].t as usize;
+            acc_f += o.force;
+            acc_t += o.torque_i;
+            if t < s1 {
+                sum_f[t - s0] -= o.force;
+                sum_t[t - s0] += o.torque_j;
+            }
+            k += 1;
+        }
+        sum_f[s - s0] += acc_f;
+        sum_t[s - s0] += acc_t;
+    }
+}
+
+/// First phase of one block's pair pass: the contacts of its boundary layer, kept for
+/// [`MainTask::run`] of this block and of the later blocks they reach.
+pub(crate) struct EdgeTask<'a> {
+    ctx: Ctx<'a>,
+    nl: &'a NeighborList,
+    s0: usize,
+    s1: usize,
+    shear: &'a mut [DVec3],
+    buf: &'a mut ActiveBuf,
+    stats: &'a mut ContactStats,
+}
+
+impl EdgeTask<'_> {
+    /// Evaluates the boundary layer's touching pairs (histories advanced).
+    pub(crate) fn run(self) {
+        let p_base = self.nl.pair_start()[self.s0] as usize;
+        self.buf
+            .collect(self.ctx.xr, self.nl, self.s0, self.s1, p_base, self.shear);
+        let ratio = kernel::pair_batch(
+            &self.ctx.sphere_data(),
+            &self.ctx.pair_const[p_base..],
+            self.ctx.dt,
+            &self.buf.act,
+            self.shear,
+            &mut self.buf.out,
+        );
+        *self.stats = ContactStats {
+            pair_contacts: self.buf.act.len(),
+            max_overlap_ratio: ratio,
+            ..ContactStats::default()
+        };
+    }
+}
+
+/// Second phase of one block's pair pass: every contact sum of the block's slots.
+pub(crate) struct MainTask<'a> {
+    ctx: Ctx<'a>,
+    nl: &'a NeighborList,
+    s0: usize,
+    layer: usize,
+    s1: usize,
+    shear: &'a mut [DVec3],
+    wall_hist: &'a mut [Vec<FeatureHistory>],
+    buf: &'a mut ActiveBuf,
+    earlier: &'a [ActiveBuf],
+    edge: &'a ActiveBuf,
+    edge_stats: ContactStats,
+}
+
+impl MainTask<'_> {
+    /// Writes the contact sum of each slot `s` of the block to `sum_f[s − s0]` /
+    /// `sum_t[s − s0]` (formed from zero in the order of the module docs) and returns the
+    /// block's statistics (its boundary layer's included).
+    pub(crate) fn run(self, sum_f: &mut [DVec3], sum_t: &mut [DVec3]) -> ContactStats {
+        let (s0, layer, s1) = (self.s0, self.layer, self.s1);
+        let n = s1 - s0;
+        let (sum_f, sum_t) = (&mut sum_f[..n], &mut sum_t[..n]);
+        sum_f.fill(DVec3::ZERO);
+        sum_t.fill(DVec3::ZERO);
+        // Reactions from the boundary layers of earlier blocks come first (lower slots).
+        for e in self.earlier {
+            for (a, o) in e.act.iter().zip(&e.out) {
+                let t = a.t as usize;
+                if (s0..s1).contains(&t) {
+                    sum_f[t - s0] -= o.force;
+                    sum_t[t - s0] += o.torque_j;
+                }
+            }
+        }
+        let mut stats = self.edge_stats;
+        let sd = self.ctx.sphere_data();
+        let p_base = self.nl.pair_start()[s0] as usize;
+        let mut c0 = s0;
+        while c0 < layer {
+            let c1 = (c0 + CHUNK_SLOTS).min(layer);
+            self.buf
+                .collect(self.ctx.xr, self.nl, c0, c1, p_base, self.shear);
+            let ratio = kernel::pair_batch(
+                &sd,
+                &self.ctx.pair_const[p_base..],
+                self.ctx.dt,
+                &self.buf.act,
+                self.shear,
+                &mut self.buf.out,
+            );
+            stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
+            stats.pair_contacts += self.buf.act.len();
+            apply_pairs(&self.buf.act, &self.buf.out, s0, s1, sum_f, sum_t);
+            c0 = c1;
+        }
+        apply_pairs(&self.edge.act, &self.edge.out, s0, s1, sum_f, sum_t);
+        if !self.ctx.walls.is_empty() {
+            let ws = self.nl.wall_start();
+            let wc = self.nl.wall_candidates();
+            let c_base = ws[s0] as usize;
+            for s in s0..s1 {
+                let (c0, c1) = (ws[s] as usize, ws[s + 1] as usize);
+                if c0 == c1 {
+                    continue;
+                }
+                let (mut f, mut t) = (sum_f[s - s0], sum_t[s - s0]);
+                self.ctx.walls_of(
+                    s,
+                    &wc[c0..c1],
+                    &mut self.wall_hist[c0 - c_base..c1 - c_base],
+                    &mut f,
+                    &mut t,
+                    &mut stats,
+                );
+                sum_f[s - s0] = f;
+                sum_t[s - s0] = t;
+            }
+        }
+        stats
+    }
+}
+
+/// One block of packed rows, filled by the caller's own sweep when its storage is in slot
+/// order ([`ContactModel::pack_blocks`]).
+pub(crate) struct PackBlock<'a> {
+    rows: &'a mut [kernel::Row],
+    xr: &'a mut [kernel::Sphere4],
+    reference: &'a [DVec3],
+    lim: f64,
+}
+
+impl PackBlock<'_> {
+    /// Packs the sphere at block position `i`; true when it moved more than skin/2 from its
+    /// reference position (or the position is not finite), i.e. the list must be rebuilt.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn set(
+        &mut self,
+        i: usize,
+        x: DVec3,
+        v: DVec3,
+        w: DVec3,
+        r: f64,
+        m: f64,
+        mat: u32,
+    ) -> bool {
+        self.xr[i] = kernel::Sphere4 { x, r };
+        self.rows[i] = kernel::Row { x, v, w, r, m, mat };
+        let d2 = (x - self.reference[i]).length_squared();
+        !(d2 <= self.lim)
+    }
+}
+
 /// Packs the kinematics of the spheres `order[..]` (storage indices) into `rows`; returns true
 /// when a mass differs from `mass0` (the masses at the last pair-constant update, by slot).
 fn pack_rows(
@@ -522,17 +751,11 @@ fn add_sums(
     slot_of: &[u32],
     sum_f: &[DVec3],
     sum_t: &[DVec3],
-    assign: bool,
 ) {
     let n = sum_f.len().min(sum_t.len());
     let (sum_f, sum_t) = (&sum_f[..n], &sum_t[..n]);
     for ((f, t), &s) in force.iter_mut().zip(torque.iter_mut()).zip(slot_of) {
         let s = s as usize;
-        if assign {
-            // The caller's arrays as if zero-filled first (+0 + x, so −0 sums give +0).
-            *f = DVec3::ZERO;
-            *t = DVec3::ZERO;
-        }
         if s < n {
             *f += sum_f[s];
             *t += sum_t[s];
@@ -588,9 +811,11 @@ impl ContactModel {
             xr: Vec::new(),
             sum_f: Vec::new(),
             sum_t: Vec::new(),
-            reaction: Vec::new(),
-            own: Vec::new(),
-            scratch: Vec::new(),
+            plan: Plan::default(),
+            chunk_buf: Vec::new(),
+            edge_buf: Vec::new(),
+            edge_stats: Vec::new(),
+            identity_order: false,
             built_ids: Vec::new(),
             pending: None,
         }
@@ -687,50 +912,116 @@ impl ContactModel {
         force: &mut [DVec3],
         torque: &mut [DVec3],
     ) -> ContactStats {
-        self.evaluate(spheres, dt, force, torque, false)
+        self.evaluate(spheres, dt, force, torque)
     }
 
-    /// As [`ContactModel::accumulate`] into zeroed arrays, without the zero-fill: writes
-    /// `+0 + sum` per sphere (bitwise what zero-filling then accumulating gives).
-    pub(crate) fn assign(
-        &mut self,
-        spheres: &Spheres,
-        dt: f64,
-        force: &mut [DVec3],
-        torque: &mut [DVec3],
-    ) -> ContactStats {
-        self.evaluate(spheres, dt, force, torque, true)
-    }
-
-    /// [`ContactModel::accumulate`] (`assign` false) or [`ContactModel::assign`] (true).
+    /// [`ContactModel::accumulate`].
     fn evaluate(
         &mut self,
         spheres: &Spheres,
         dt: f64,
         force: &mut [DVec3],
         torque: &mut [DVec3],
-        assign: bool,
     ) -> ContactStats {
         let n = spheres.len();
         let force = &mut force[..n];
         let torque = &mut torque[..n];
-        let mut rebuilt = false;
+        let rebuilt = self.prepare(spheres);
+        let threads = rayon::current_num_threads();
+        let blocks = if threads > 1 && n >= PARALLEL_MIN_SPHERES {
+            threads
+        } else {
+            1
+        };
+        self.ensure_plan(blocks);
+        let parallel = self.plan.blocks() > 1;
+        // Sphere data in slot (cell) order: local accesses in the pair pass.
+        self.pack(spheres, parallel);
+        let mut sum_f = std::mem::take(&mut self.sum_f);
+        let mut sum_t = std::mem::take(&mut self.sum_t);
+        sum_f.resize(n, DVec3::ZERO);
+        sum_t.resize(n, DVec3::ZERO);
+        let mut stats = self.run_pairs(dt, &mut sum_f, &mut sum_t);
+        // Add the per-sphere contact sums (formed from zero in slot order) to the caller's.
+        let slot_of = self.neighbor.slot_of();
+        if parallel {
+            force
+                .par_chunks_mut(1024)
+                .zip(torque.par_chunks_mut(1024))
+                .zip(slot_of.par_chunks(1024))
+                .for_each(|((f, t), so)| add_sums(f, t, so, &sum_f, &sum_t));
+        } else {
+            add_sums(force, torque, slot_of, &sum_f, &sum_t);
+        }
+        self.sum_f = sum_f;
+        self.sum_t = sum_t;
+        stats.rebuilt = rebuilt;
+        stats
+    }
+
+    /// Rebuilds the neighbour list when needed ([`NeighborList::needs_rebuild`], or a restored
+    /// state pending); true when it did.
+    pub(crate) fn prepare(&mut self, spheres: &Spheres) -> bool {
         if self.pending.is_some()
             || self
                 .neighbor
                 .needs_rebuild(&spheres.position, &spheres.radius, &spheres.id)
         {
             self.rebuild(spheres, None);
-            rebuilt = true;
+            true
+        } else {
+            false
         }
-        let threads = rayon::current_num_threads();
-        let parallel = threads > 1 && n >= PARALLEL_MIN_SPHERES;
-        // Sphere data in slot (cell) order: local accesses in the pair pass.
+    }
+
+    /// True when the list is built, valid and its slot order is the storage order (after
+    /// [`ContactModel::adopt_slot_order`] and no rebuild since).
+    pub(crate) fn storage_is_slot_order(&self, n: usize) -> bool {
+        self.neighbor.is_valid()
+            && self.pending.is_none()
+            && self.neighbor.len() == n
+            && self.identity_order
+    }
+
+    /// The caller has permuted its storage into slot order (storage `s` = old storage
+    /// `order()[s]`): from now on slot and storage index coincide until the next rebuild.
+    pub(crate) fn adopt_slot_order(&mut self) {
+        let order = self.neighbor.order();
+        if self.built_ids.len() == order.len() {
+            self.built_ids = order.iter().map(|&k| self.built_ids[k as usize]).collect();
+        }
+        self.neighbor.adopt_slot_order();
+        self.identity_order = true;
+    }
+
+    /// Makes the slot blocks of the pair pass for `blocks` blocks (kept while the list and the
+    /// block count are unchanged).
+    pub(crate) fn ensure_plan(&mut self, blocks: usize) {
+        let want = blocks.clamp(1, self.neighbor.len().max(1));
+        if self.plan.build != self.neighbor.builds()
+            || self.plan.blocks() != want
+            || self.plan.slot.last().copied() != Some(self.neighbor.len())
+        {
+            self.plan = Plan::new(&self.neighbor, want);
+        }
+        let b = self.plan.blocks();
+        self.chunk_buf.resize_with(b, ActiveBuf::default);
+        self.edge_buf.resize_with(b, ActiveBuf::default);
+        self.edge_stats.resize(b, ContactStats::default());
+    }
+
+    /// Slot bounds of the pair-pass blocks (blocks + 1 entries).
+    pub(crate) fn block_slots(&self) -> &[usize] {
+        &self.plan.slot
+    }
+
+    /// Packs the kinematics of every sphere into slot order (gathered through the list's
+    /// order) and refreshes the pair constants if a mass changed.
+    pub(crate) fn pack(&mut self, spheres: &Spheres, parallel: bool) {
+        let n = spheres.len();
         let order = self.neighbor.order();
         self.rows.resize(n, kernel::Row::default());
         self.xr.resize(n, kernel::Sphere4::default());
-        self.sum_f.resize(n, DVec3::ZERO);
-        self.sum_t.resize(n, DVec3::ZERO);
         let mass_changed = if parallel {
             self.rows
                 .par_chunks_mut(1024)
@@ -752,6 +1043,34 @@ impl ContactModel {
             // A mass changed without a rebuild: refresh m* of every pair.
             self.update_pair_constants();
         }
+    }
+
+    /// The packed rows split by the plan's blocks, for a caller whose storage is in slot order
+    /// ([`ContactModel::storage_is_slot_order`]) and whose masses never change.
+    pub(crate) fn pack_blocks(&mut self) -> Vec<PackBlock<'_>> {
+        let n = self.neighbor.len();
+        self.rows.resize(n, kernel::Row::default());
+        self.xr.resize(n, kernel::Sphere4::default());
+        let lim = self.neighbor.half_skin_squared();
+        let reference = self.neighbor.reference_positions();
+        let bounds = &self.plan.slot;
+        split_at_bounds(&mut self.rows[..n], bounds)
+            .into_iter()
+            .zip(split_at_bounds(&mut self.xr[..n], bounds))
+            .enumerate()
+            .map(|(b, (rows, xr))| PackBlock {
+                rows,
+                xr,
+                reference: &reference[bounds[b]..bounds[b + 1]],
+                lim,
+            })
+            .collect()
+    }
+
+    /// The boundary-layer tasks of the plan's blocks (first phase; rows packed).
+    pub(crate) fn edge_tasks(&mut self, dt: f64) -> Vec<EdgeTask<'_>> {
+        let pb = self.plan.pair_bounds(&self.neighbor);
+        let n_pairs = *pb.last().unwrap_or(&0);
         let ctx = Ctx {
             rows: &self.rows,
             xr: &self.xr,
@@ -762,265 +1081,103 @@ impl ContactModel {
             walls: &self.walls.walls,
             dt,
         };
-        let mut stats = if parallel {
-            Self::accumulate_parallel(
-                &ctx,
-                &self.neighbor,
-                &mut self.shear,
-                &mut self.wall_hist,
-                &mut self.reaction,
-                &mut self.own,
-                &mut self.scratch,
-                threads,
-                &mut self.sum_f,
-                &mut self.sum_t,
-            )
-        } else {
-            self.scratch.resize_with(1, ActiveBuf::default);
-            Self::accumulate_serial(
-                &ctx,
-                &self.neighbor,
-                &mut self.shear,
-                &mut self.wall_hist,
-                &mut self.scratch[0],
-                &mut self.sum_f,
-                &mut self.sum_t,
-            )
+        let nl = &self.neighbor;
+        let plan = &self.plan;
+        let pieces = split_at_bounds(&mut self.shear[..n_pairs], &pb);
+        pieces
+            .into_iter()
+            .skip(1)
+            .step_by(2)
+            .zip(self.edge_buf.iter_mut())
+            .zip(self.edge_stats.iter_mut())
+            .enumerate()
+            .map(|(b, ((shear, buf), stats))| EdgeTask {
+                ctx,
+                nl,
+                s0: plan.layer[b],
+                s1: plan.slot[b + 1],
+                shear,
+                buf,
+                stats,
+            })
+            .collect()
+    }
+
+    /// The main tasks of the plan's blocks (second phase, after every [`EdgeTask`] ran).
+    pub(crate) fn main_tasks(&mut self, dt: f64) -> Vec<MainTask<'_>> {
+        let pb = self.plan.pair_bounds(&self.neighbor);
+        let n_pairs = *pb.last().unwrap_or(&0);
+        let ctx = Ctx {
+            rows: &self.rows,
+            xr: &self.xr,
+            pair_const: &self.pair_const,
+            coef: &self.pair_coef,
+            wall_coef: &self.wall_coef,
+            n_mat: self.materials.len(),
+            walls: &self.walls.walls,
+            dt,
         };
-        // Add the per-sphere contact sums (formed from zero in slot order) to the caller's.
-        let slot_of = self.neighbor.slot_of();
-        let (sum_f, sum_t) = (&self.sum_f[..], &self.sum_t[..]);
-        if assign && slot_of.len() < n {
-            // Spheres without a slot get no sum (as in add_sums): zero as the fill would.
-            force[slot_of.len()..].fill(DVec3::ZERO);
-            torque[slot_of.len()..].fill(DVec3::ZERO);
-        }
-        if parallel {
-            force
-                .par_chunks_mut(1024)
-                .zip(torque.par_chunks_mut(1024))
-                .zip(slot_of.par_chunks(1024))
-                .for_each(|((f, t), so)| add_sums(f, t, so, sum_f, sum_t, assign));
-        } else {
-            add_sums(force, torque, slot_of, sum_f, sum_t, assign);
-        }
-        stats.rebuilt = rebuilt;
-        stats
-    }
-
-    /// Single-thread fused pass into the slot-ordered sums (see the module docs for the
-    /// summation order).
-    fn accumulate_serial(
-        ctx: &Ctx<'_>,
-        nl: &NeighborList,
-        shear: &mut [DVec3],
-        wall_hist: &mut [Vec<FeatureHistory>],
-        buf: &mut ActiveBuf,
-        sum_f: &mut [DVec3],
-        sum_t: &mut [DVec3],
-    ) -> ContactStats {
-        let mut stats = ContactStats::default();
-        let n = sum_f.len();
-        sum_f.fill(DVec3::ZERO);
-        sum_t.fill(DVec3::ZERO);
-        let sd = ctx.sphere_data();
-        let mut s0 = 0;
-        while s0 < n {
-            let s1 = (s0 + CHUNK_SLOTS).min(n);
-            buf.collect(ctx.xr, nl, s0, s1, 0, shear);
-            let ratio =
-                kernel::pair_batch(&sd, ctx.pair_const, ctx.dt, &buf.act, shear, &mut buf.out);
-            stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
-            stats.pair_contacts += buf.act.len();
-            // Reactions at once; each first member's own sum after its group (all of its
-            // reactions came from earlier slots).
-            let len = buf.act.len();
-            let mut k = 0;
-            while k < len {
-                let s = buf.act[k].s as usize;
-                let mut acc_f = DVec3::ZERO;
-                let mut acc_t = DVec3::ZERO;
-                while k < len && buf.act[k].s as usize == s {
-                    let o = &buf.out[k];
-                    let t = buf.act[k].t as usize;
-                    acc_f += o.force;
-                    acc_t += o.torque_i;
-                    sum_f[t] -= o.force;
-                    sum_t[t] += o.torque_j;
-                    k += 1;
-                }
-                sum_f[s] += acc_f;
-                sum_t[s] += acc_t;
-            }
-            s0 = s1;
-        }
-        if !ctx.walls.is_empty() {
-            let ws = nl.wall_start();
-            let wc = nl.wall_candidates();
-            for s in 0..n {
-                let (c0, c1) = (ws[s] as usize, ws[s + 1] as usize);
-                if c0 == c1 {
-                    continue;
-                }
-                let (mut f, mut t) = (sum_f[s], sum_t[s]);
-                ctx.walls_of(
-                    s,
-                    &wc[c0..c1],
-                    &mut wall_hist[c0..c1],
-                    &mut f,
-                    &mut t,
-                    &mut stats,
-                );
-                sum_f[s] = f;
-                sum_t[s] = t;
-            }
-        }
-        stats
-    }
-
-    /// Multi-thread pass: pair forces into per-pair reactions and per-slot own sums, then a
-    /// per-slot gather in the serial path's order (bitwise identical results).
-    #[allow(clippy::too_many_arguments)]
-    fn accumulate_parallel(
-        ctx: &Ctx<'_>,
-        nl: &NeighborList,
-        shear: &mut [DVec3],
-        wall_hist: &mut [Vec<FeatureHistory>],
-        reaction: &mut Vec<Reaction>,
-        own: &mut Vec<OwnSum>,
-        scratch: &mut Vec<ActiveBuf>,
-        threads: usize,
-        sum_f: &mut [DVec3],
-        sum_t: &mut [DVec3],
-    ) -> ContactStats {
-        let n = sum_f.len();
-        let ps = nl.pair_start();
-        let n_pairs = nl.pair_count();
-        reaction.resize(n_pairs, Reaction::NONE);
-        own.resize(n, OwnSum::NONE);
-
-        // Phase 1: slot blocks of about equal pair count.
-        let n_blocks = (4 * threads).min(n.max(1));
-        scratch.resize_with(n_blocks, ActiveBuf::default);
-        let mut slot_bounds = Vec::with_capacity(n_blocks + 1);
-        slot_bounds.push(0usize);
-        for b in 1..n_blocks {
-            let target = (n_pairs * b / n_blocks) as u32;
-            let s = ps.partition_point(|&x| x < target).min(n);
-            slot_bounds.push(s.max(*slot_bounds.last().unwrap_or(&0)));
-        }
-        slot_bounds.push(n);
-        let pair_bounds: Vec<usize> = slot_bounds.iter().map(|&s| ps[s] as usize).collect();
-        let own_blocks = split_at_bounds(&mut own[..n], &slot_bounds);
-        let shear_blocks = split_at_bounds(&mut shear[..n_pairs], &pair_bounds);
-        let pair_const = ctx.pair_const;
-        let reaction_blocks = split_at_bounds(&mut reaction[..n_pairs], &pair_bounds);
-        let sd = ctx.sphere_data();
-        let pair_stats = own_blocks
-            .into_par_iter()
-            .zip(shear_blocks)
-            .zip(reaction_blocks)
-            .zip(scratch[..n_blocks].par_iter_mut())
-            .enumerate()
-            .map(|(blk, (((own_b, shear_b), react_b), buf))| {
-                let mut stats = ContactStats::default();
-                let (bs0, bs1) = (slot_bounds[blk], slot_bounds[blk + 1]);
-                let p_base = pair_bounds[blk];
-                own_b.fill(OwnSum::NONE);
-                react_b.fill(Reaction::NONE);
-                let mut s0 = bs0;
-                while s0 < bs1 {
-                    let s1 = (s0 + CHUNK_SLOTS).min(bs1);
-                    buf.collect(ctx.xr, nl, s0, s1, p_base, shear_b);
-                    let ratio = kernel::pair_batch(
-                        &sd,
-                        &pair_const[p_base..],
-                        ctx.dt,
-                        &buf.act,
-                        shear_b,
-                        &mut buf.out,
-                    );
-                    stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
-                    stats.pair_contacts += buf.act.len();
-                    let len = buf.act.len();
-                    let mut k = 0;
-                    while k < len {
-                        let s = buf.act[k].s as usize;
-                        let mut acc = OwnSum::default();
-                        while k < len && buf.act[k].s as usize == s {
-                            let o = &buf.out[k];
-                            let lp = buf.act[k].h as usize;
-                            acc.force += o.force;
-                            acc.torque += o.torque_i;
-                            react_b[lp] = Reaction {
-                                force: o.force,
-                                torque: o.torque_j,
-                            };
-                            k += 1;
-                        }
-                        own_b[s - bs0] = acc;
-                    }
-                    s0 = s1;
-                }
-                stats
-            })
-            .reduce(ContactStats::default, ContactStats::merge);
-
-        // Phase 2: per-slot gather (+ walls) in slot blocks.
-        let n_blocks = (4 * threads).min(n.max(1));
-        let t_bounds: Vec<usize> = (0..=n_blocks).map(|b| n * b / n_blocks).collect();
+        let nl = &self.neighbor;
+        let plan = &self.plan;
         let ws = nl.wall_start();
-        let wc = nl.wall_candidates();
-        let c_bounds: Vec<usize> = t_bounds.iter().map(|&t| ws[t] as usize).collect();
-        let is = nl.incoming_start();
-        let ip = nl.incoming_pairs();
-        let reaction: &[Reaction] = reaction;
-        let own: &[OwnSum] = own;
-        let f_blocks = split_at_bounds(sum_f, &t_bounds);
-        let t_blocks = split_at_bounds(sum_t, &t_bounds);
-        let h_blocks = split_at_bounds(&mut wall_hist[..wc.len()], &c_bounds);
-        let gather_stats = f_blocks
-            .into_par_iter()
-            .zip(t_blocks)
-            .zip(h_blocks)
+        let n_cand = nl.wall_candidates().len();
+        let wb: Vec<usize> = plan.slot.iter().map(|&s| ws[s] as usize).collect();
+        let hist = split_at_bounds(&mut self.wall_hist[..n_cand], &wb);
+        let pieces = split_at_bounds(&mut self.shear[..n_pairs], &pb);
+        let edge_buf = &self.edge_buf;
+        let edge_stats = &self.edge_stats;
+        pieces
+            .into_iter()
+            .step_by(2)
+            .zip(hist)
+            .zip(self.chunk_buf.iter_mut())
             .enumerate()
-            .map(|(blk, ((f_b, t_b), h_b))| {
-                let mut stats = ContactStats::default();
-                let t0 = t_bounds[blk];
-                let c_base = c_bounds[blk];
-                for (dt_, (fk, tk)) in f_b.iter_mut().zip(t_b.iter_mut()).enumerate() {
-                    let t = t0 + dt_;
-                    let mut f = DVec3::ZERO;
-                    let mut tq = DVec3::ZERO;
-                    // Branch-free: non-touching reactions and empty own sums are neutral.
-                    for &q in &ip[is[t] as usize..is[t + 1] as usize] {
-                        if let Some(r) = reaction.get(q as usize) {
-                            f -= r.force;
-                            tq += r.torque;
-                        }
-                    }
-                    if let Some(o) = own.get(t) {
-                        f += o.force;
-                        tq += o.torque;
-                    }
-                    let (c0, c1) = (ws[t] as usize, ws[t + 1] as usize);
-                    if c0 != c1 {
-                        ctx.walls_of(
-                            t,
-                            &wc[c0..c1],
-                            &mut h_b[c0 - c_base..c1 - c_base],
-                            &mut f,
-                            &mut tq,
-                            &mut stats,
-                        );
-                    }
-                    *fk = f;
-                    *tk = tq;
-                }
-                stats
+            .map(|(b, ((shear, wall_hist), buf))| MainTask {
+                ctx,
+                nl,
+                s0: plan.slot[b],
+                layer: plan.layer[b],
+                s1: plan.slot[b + 1],
+                shear,
+                wall_hist,
+                buf,
+                earlier: &edge_buf[..b],
+                edge: &edge_buf[b],
+                edge_stats: edge_stats[b],
             })
-            .reduce(ContactStats::default, ContactStats::merge);
-        pair_stats.merge(gather_stats)
+            .collect()
+    }
+
+    /// Both phases of the pair pass into slot-ordered sums (rayon when the plan has more
+    /// than one block).
+    fn run_pairs(&mut self, dt: f64, sum_f: &mut [DVec3], sum_t: &mut [DVec3]) -> ContactStats {
+        let bounds = self.plan.slot.clone();
+        let parallel = self.plan.blocks() > 1;
+        let edges = self.edge_tasks(dt);
+        if parallel {
+            edges.into_par_iter().for_each(EdgeTask::run);
+        } else {
+            edges.into_iter().for_each(EdgeTask::run);
+        }
+        let n = *bounds.last().unwrap_or(&0);
+        let fb = split_at_bounds(&mut sum_f[..n], &bounds);
+        let tb = split_at_bounds(&mut sum_t[..n], &bounds);
+        let tasks = self.main_tasks(dt);
+        if parallel {
+            tasks
+                .into_par_iter()
+                .zip(fb)
+                .zip(tb)
+                .map(|((task, f), t)| task.run(f, t))
+                .reduce(ContactStats::default, ContactStats::merge)
+        } else {
+            tasks
+                .into_iter()
+                .zip(fb)
+                .zip(tb)
+                .map(|((task, f), t)| task.run(f, t))
+                .fold(ContactStats::default(), ContactStats::merge)
+        }
     }
 
     /// Rebuilds the neighbour list and moves the histories onto it. With `reference`, the list
@@ -1096,6 +1253,7 @@ impl ContactModel {
         }
         self.built_ids.clear();
         self.built_ids.extend_from_slice(&spheres.id);
+        self.identity_order = false;
         if let Some(state) = pending {
             // Restart: histories from the saved state (already validated by import_state).
             let map = index_of(&spheres.id);

@@ -7,14 +7,11 @@
 //!   `r_i + r_j + skin` at build time, bonded (excluded) pairs removed.
 //! * For every sphere, the **candidate walls**: walls closer than `r + skin` to it at build time,
 //!   so a step tests each sphere only against the walls it can touch.
-//! * The **incoming CSR**: for every sphere, the pairs in which it is the second member, in
-//!   ascending pair order (used by the deterministic parallel force gather in
-//!   [`crate::contacts`]).
 //!
 //! # Ordering (deterministic, spatially sorted)
 //!
-//! Spheres are counting-sorted into cells of edge `≥ 2 r_max + skin` and ordered by id within a
-//! cell, which gives the *slot* order: slot `s` holds storage index [`NeighborList::order`]`[s]`.
+//! Spheres are counting-sorted into cells of edge `≥ 2 r_max + skin` (cells numbered with the
+//! axis that has the most cells varying slowest) and ordered by id within a cell, which gives the *slot* order: slot `s` holds storage index [`NeighborList::order`]`[s]`.
 //! Pairs are grouped by their first member in slot order (CSR [`NeighborList::pair_start`]),
 //! and the second member of every pair always sits at a later slot than the first (same cell,
 //! later in the cell, or one of the 13 forward cells of the half stencil). Consecutive pairs
@@ -51,24 +48,29 @@ struct Grid {
     origin: DVec3,
     /// Inverse cell edge.
     inv_h: f64,
-    /// Cells per axis.
+    /// Cells per internal axis (internal axis `i` is physical axis `axes[i]`).
     dims: [usize; 3],
+    /// Physical axis of each internal axis, ordered by ascending cell count, so the slowest
+    /// internal axis is the one with the most cells: the half stencil then reaches the fewest
+    /// slots forward, which keeps the boundary layers of the parallel slot blocks thin.
+    axes: [usize; 3],
 }
 
 impl Grid {
     /// Cell coordinates of `x` (clamped into the grid; non-finite coordinates map to cell 0).
     #[inline]
     fn coords(&self, x: DVec3) -> [usize; 3] {
-        let f = (x - self.origin) * self.inv_h;
+        let f = ((x - self.origin) * self.inv_h).to_array();
+        let a = self.axes;
         // `as usize` saturates: negative and NaN give 0.
         [
-            (f.x as usize).min(self.dims[0] - 1),
-            (f.y as usize).min(self.dims[1] - 1),
-            (f.z as usize).min(self.dims[2] - 1),
+            (f[a[0]] as usize).min(self.dims[0] - 1),
+            (f[a[1]] as usize).min(self.dims[1] - 1),
+            (f[a[2]] as usize).min(self.dims[2] - 1),
         ]
     }
 
-    /// Linear index of cell coordinates (x fastest).
+    /// Linear index of internal cell coordinates (internal axis 0 fastest).
     #[inline]
     fn linear(&self, c: [usize; 3]) -> usize {
         c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
@@ -104,8 +106,6 @@ pub struct NeighborList {
     sorted_radius: Vec<f64>,
     pair_start: Vec<u32>,
     pair_j: Vec<u32>,
-    in_start: Vec<u32>,
-    in_pair: Vec<u32>,
     wall_start: Vec<u32>,
     wall_index: Vec<u32>,
     block_pairs: Vec<(Vec<u32>, Vec<u32>)>,
@@ -143,8 +143,6 @@ impl NeighborList {
             sorted_radius: Vec::new(),
             pair_start: vec![0],
             pair_j: Vec::new(),
-            in_start: vec![0],
-            in_pair: Vec::new(),
             wall_start: vec![0],
             wall_index: Vec::new(),
             block_pairs: Vec::new(),
@@ -237,7 +235,6 @@ impl NeighborList {
         self.update_exclusion_index(id);
         self.build_grid(position, radius, id);
         self.build_pairs();
-        self.build_incoming(n);
         self.build_walls(walls);
         self.ref_position.clear();
         self.ref_position.extend_from_slice(position);
@@ -262,6 +259,31 @@ impl NeighborList {
     /// Positions at the last build (the rebuild criterion's reference), by storage index.
     pub fn reference_positions(&self) -> &[DVec3] {
         &self.ref_position
+    }
+
+    /// Squared rebuild displacement `(skin/2)²`: the list stays valid while every sphere is
+    /// within this of its reference position ([`NeighborList::needs_rebuild`]).
+    pub fn half_skin_squared(&self) -> f64 {
+        0.25 * self.skin * self.skin
+    }
+
+    /// Tells the list that the caller permuted its sphere storage into the list's slot order
+    /// (new storage index `s` holds the sphere that was at storage index `order()[s]`, so slot
+    /// and storage index now coincide): the reference arrays follow and `order` / `slot_of`
+    /// become the identity. Pairs, walls and every sum built on them are unchanged.
+    pub fn adopt_slot_order(&mut self) {
+        let order = std::mem::take(&mut self.order);
+        let n = order.len();
+        if self.ref_position.len() == n && self.ref_radius.len() == n && self.ref_id.len() == n {
+            self.ref_position = order.iter().map(|&k| self.ref_position[k as usize]).collect();
+            self.ref_radius = order.iter().map(|&k| self.ref_radius[k as usize]).collect();
+            self.ref_id = order.iter().map(|&k| self.ref_id[k as usize]).collect();
+        }
+        if self.cell_of.len() == n {
+            self.cell_of = order.iter().map(|&k| self.cell_of[k as usize]).collect();
+        }
+        self.order = (0..n as u32).collect();
+        self.slot_of.clone_from(&self.order);
     }
 
     /// Slot order: `order()[s]` is the storage index of the sphere at slot `s` (cell-sorted).
@@ -301,17 +323,6 @@ impl NeighborList {
             }
         }
         out
-    }
-
-    /// CSR over slots: the pairs in which the sphere at slot `t` is the second member are
-    /// `incoming_pairs()[incoming_start()[t] .. incoming_start()[t + 1]]`, ascending.
-    pub fn incoming_start(&self) -> &[u32] {
-        &self.in_start
-    }
-
-    /// Pair indices of the incoming CSR (see [`NeighborList::incoming_start`]).
-    pub fn incoming_pairs(&self) -> &[u32] {
-        &self.in_pair
     }
 
     /// CSR over slots: the candidate walls of the sphere at slot `s` are
@@ -404,10 +415,14 @@ impl NeighborList {
             h *= ((d[0] * d[1] * d[2]) / max_cells).cbrt().max(1.01);
             d = dims_for(h);
         }
+        // Internal axes by ascending cell count (ties by physical axis: deterministic).
+        let mut axes = [0usize, 1, 2];
+        axes.sort_by(|&a, &b| d[a].total_cmp(&d[b]).then(a.cmp(&b)));
         let grid = Grid {
             origin: lo,
             inv_h: 1.0 / h,
-            dims: [d[0] as usize, d[1] as usize, d[2] as usize],
+            dims: axes.map(|a| d[a] as usize),
+            axes,
         };
         let n_cells = grid.len();
         self.cell_of.clear();
@@ -494,26 +509,6 @@ impl NeighborList {
                 self.pair_start.push(total);
             }
             self.pair_j.extend_from_slice(js);
-        }
-    }
-
-    /// Builds the incoming CSR (pairs per second member's slot, ascending pair index).
-    fn build_incoming(&mut self, n: usize) {
-        self.in_start.clear();
-        self.in_start.resize(n + 1, 0);
-        for &j in &self.pair_j {
-            self.in_start[j as usize + 1] += 1;
-        }
-        for k in 0..n {
-            self.in_start[k + 1] += self.in_start[k];
-        }
-        self.in_pair.clear();
-        self.in_pair.resize(self.pair_j.len(), 0);
-        let mut cursor: Vec<u32> = self.in_start[..n].to_vec();
-        for (p, &j) in self.pair_j.iter().enumerate() {
-            let c = &mut cursor[j as usize];
-            self.in_pair[*c as usize] = p as u32;
-            *c += 1;
         }
     }
 

@@ -13,22 +13,6 @@ pub(crate) const PAR_THRESHOLD: usize = 2048;
 /// Chunk size given to rayon above the threshold.
 const MIN_LEN: usize = 512;
 
-/// `f(k, &mut v[k])` for every k.
-pub(crate) fn for_each_mut<T, F>(v: &mut [T], f: F)
-where
-    T: Send,
-    F: Fn(usize, &mut T) + Sync + Send,
-{
-    if v.len() < PAR_THRESHOLD {
-        v.iter_mut().enumerate().for_each(|(k, x)| f(k, x));
-    } else {
-        v.par_iter_mut()
-            .enumerate()
-            .with_min_len(MIN_LEN)
-            .for_each(|(k, x)| f(k, x));
-    }
-}
-
 /// `f(k, &mut a[k], &mut b[k])` for every k (`a`, `b` of equal length).
 pub(crate) fn for_each_mut2<A, B, F>(a: &mut [A], b: &mut [B], f: F)
 where
@@ -51,47 +35,6 @@ where
     }
 }
 
-/// Chunk length of [`chunks_mut4_any`].
-pub(crate) const CHUNK: usize = MIN_LEN;
-
-/// `f(c, a_c, b_c, c_c, d_c)` for every chunk `c` of [`CHUNK`] elements (equal lengths, every
-/// chunk visited; rayon above the threshold); true when `f` returned true for some chunk.
-pub(crate) fn chunks_mut4_any<A, B, C, D, F>(
-    a: &mut [A],
-    b: &mut [B],
-    c: &mut [C],
-    d: &mut [D],
-    f: F,
-) -> bool
-where
-    A: Send,
-    B: Send,
-    C: Send,
-    D: Send,
-    F: Fn(usize, &mut [A], &mut [B], &mut [C], &mut [D]) -> bool + Sync + Send,
-{
-    debug_assert!(a.len() == b.len() && b.len() == c.len() && c.len() == d.len());
-    if a.len() < PAR_THRESHOLD {
-        a.chunks_mut(CHUNK)
-            .zip(b.chunks_mut(CHUNK))
-            .zip(c.chunks_mut(CHUNK))
-            .zip(d.chunks_mut(CHUNK))
-            .enumerate()
-            .fold(false, |acc, (k, (((w, x), y), z))| f(k, w, x, y, z) | acc)
-    } else {
-        (
-            a.par_chunks_mut(CHUNK),
-            b.par_chunks_mut(CHUNK),
-            c.par_chunks_mut(CHUNK),
-            d.par_chunks_mut(CHUNK),
-        )
-            .into_par_iter()
-            .enumerate()
-            .map(|(k, (w, x, y, z))| f(k, w, x, y, z))
-            .reduce(|| false, |p, q| p | q)
-    }
-}
-
 /// True when `pred(k)` holds for some k in `0..n` (a boolean, so order-independent).
 pub(crate) fn any<F>(n: usize, pred: F) -> bool
 where
@@ -101,5 +44,38 @@ where
         (0..n).any(pred)
     } else {
         (0..n).into_par_iter().with_min_len(MIN_LEN).any(pred)
+    }
+}
+
+/// Splits `s` at the ascending offsets `bounds` (first 0, last at most `s.len()`) into
+/// consecutive mutable blocks.
+pub(crate) fn split_mut<'a, T>(mut s: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(bounds.len().saturating_sub(1));
+    for w in bounds.windows(2) {
+        let (head, tail) = s.split_at_mut(w[1] - w[0]);
+        out.push(head);
+        s = tail;
+    }
+    out
+}
+
+/// Bounds of `blocks` consecutive blocks of about equal length over `0..n`.
+pub(crate) fn even_bounds(n: usize, blocks: usize) -> Vec<usize> {
+    let blocks = blocks.max(1);
+    (0..=blocks).map(|b| n * b / blocks).collect()
+}
+
+/// `f` applied to every item, one rayon task per item when there are several (results in item
+/// order; each item computes the same either way).
+pub(crate) fn run_blocks<T, R, F>(items: Vec<T>, f: F) -> Vec<R>
+where
+    T: Send,
+    R: Send,
+    F: Fn(T) -> R + Sync + Send,
+{
+    if items.len() > 1 {
+        items.into_par_iter().with_max_len(1).map(f).collect()
+    } else {
+        items.into_iter().map(f).collect()
     }
 }

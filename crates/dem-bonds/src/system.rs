@@ -33,7 +33,7 @@ use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::bonds::{Bond, BondEnd, BondLoads, BondParams, BondState, EndMass, evaluate};
-use crate::contacts::{ContactModel, ContactStats};
+use crate::contacts::{ContactModel, ContactStats, EdgeTask, MainTask, PackBlock};
 use crate::error::{DemError, ForceChannel, Owner, fmt_vec};
 use crate::material::{RodMaterial, validate_contact_material};
 use crate::par;
@@ -611,8 +611,9 @@ impl DemSystem {
             steps: 0,
         };
         sys.rebuild_constants();
-        sys.compute_forces(0.0);
-        sys.assemble_totals();
+        let blocks = sys.blocks_wanted();
+        let rebuilt = sys.refresh_contacts(blocks);
+        sys.forces(0.0, blocks, false, rebuilt);
         Ok(sys)
     }
 
@@ -860,53 +861,94 @@ impl DemSystem {
         self.weight = s.mass.iter().map(|&m| m * g).collect();
     }
 
+    /// Number of blocks the step's sweeps are split into: the rayon pool's threads for systems
+    /// of at least [`par::PAR_THRESHOLD`] spheres, else 1 (the results do not depend on it).
+    fn blocks_wanted(&self) -> usize {
+        if self.spheres.len() >= par::PAR_THRESHOLD {
+            rayon::current_num_threads().max(1)
+        } else {
+            1
+        }
+    }
+
+    /// Storage bounds of the step's blocks: the contact model's slot blocks when the storage is
+    /// in slot order, else equal blocks.
+    fn block_bounds(&mut self, blocks: usize) -> (Vec<usize>, bool) {
+        let n = self.spheres.len();
+        match self.contacts.as_mut() {
+            Some(c) if c.storage_is_slot_order(n) => {
+                c.ensure_plan(blocks);
+                (c.block_slots().to_vec(), true)
+            }
+            _ => (par::even_bounds(n, blocks), false),
+        }
+    }
+
+    /// Rebuilds the neighbour list if needed, re-sorts the storage into its slot order (module
+    /// docs, "Storage order") and packs the contact rows; true when the list was rebuilt.
+    fn refresh_contacts(&mut self, blocks: usize) -> bool {
+        let n = self.spheres.len();
+        let Some(c) = self.contacts.as_mut() else {
+            return false;
+        };
+        let rebuilt = c.prepare(&self.spheres);
+        if !c.storage_is_slot_order(n) {
+            let order: Vec<usize> = c.neighbor().order().iter().map(|&k| k as usize).collect();
+            if order.iter().enumerate().any(|(j, &k)| j != k) {
+                self.permute_storage(&order);
+            }
+            if let Some(c) = self.contacts.as_mut() {
+                c.adopt_slot_order();
+            }
+        }
+        if let Some(c) = self.contacts.as_mut() {
+            c.ensure_plan(blocks);
+            c.pack(&self.spheres, blocks > 1);
+        }
+        rebuilt
+    }
+
+    /// Moves every per-sphere array to the storage order `order` (new index `j` holds the
+    /// sphere at old index `order[j]`); bonds and the incidence follow. Ids and every sum are
+    /// unchanged.
+    fn permute_storage(&mut self, order: &[usize]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            if v.len() == order.len() {
+                *v = order.iter().map(|&k| v[k]).collect();
+            }
+        }
+        self.spheres.permute(order);
+        apply(&mut self.bond_force, order);
+        apply(&mut self.bond_torque, order);
+        apply(&mut self.contact_force, order);
+        apply(&mut self.contact_torque, order);
+        apply(&mut self.kick, order);
+        apply(&mut self.weight, order);
+        for (j, &id) in self.spheres.id.iter().enumerate() {
+            self.id_to_index[id as usize] = j;
+        }
+        for b in &mut self.bonds {
+            b.ia = self.id_to_index[b.a as usize];
+            b.ib = self.id_to_index[b.b as usize];
+        }
+        self.incidence = Incidence::build(self.spheres.len(), &self.bonds);
+    }
+
     /// One velocity-Verlet step (module docs).
     pub fn step(&mut self) -> Result<StepStats, DemError> {
         let dt = self.config.dt;
-        {
-            let s = &mut self.spheres;
-            let (force, torque, kick, fixity) = (&s.force, &s.torque, &self.kick, &s.fixity);
-            // Per chunk, every array sliced to the chunk's length (no bounds checks inside).
-            let chunk = |c: usize,
-                         v: &mut [DVec3],
-                         w: &mut [DVec3],
-                         x: &mut [DVec3],
-                         q: &mut [DQuat]|
-             -> bool {
-                let n = v.len();
-                let (w, x, q) = (&mut w[..n], &mut x[..n], &mut q[..n]);
-                let r0 = c * par::CHUNK;
-                let r = r0..r0 + n;
-                let (force, torque) = (&force[r.clone()], &torque[r.clone()]);
-                let (kick, fixity) = (&kick[r.clone()], &fixity[r]);
-                for i in 0..n {
-                    let fx = fixity[i];
-                    let [hv, hw] = kick[i];
-                    if !fx.translation {
-                        v[i] += force[i] * hv;
-                    }
-                    if !fx.rotation {
-                        w[i] += torque[i] * hw;
-                    }
-                    x[i] += v[i] * dt;
-                    if w[i] != DVec3::ZERO {
-                        q[i] = (rotation(w[i] * dt) * q[i]).normalize();
-                    }
-                }
-                false
-            };
-            par::chunks_mut4_any(
-                &mut s.velocity,
-                &mut s.omega,
-                &mut s.position,
-                &mut s.orientation,
-                chunk,
-            );
-        }
-        let broken = self.compute_forces(dt);
+        let blocks = self.blocks_wanted();
+        let (bounds, sorted) = self.block_bounds(blocks);
+        let moved = self.drift(dt, &bounds, sorted);
+        let rebuilt = self.contacts.is_some() && (!sorted || moved) && {
+            // (A rebuild, or the first step after a reorder: re-sort, repack.)
+            self.refresh_contacts(blocks);
+            true
+        };
+        let (bad, broken) = self.forces(dt, blocks, true, rebuilt);
         self.steps += 1;
         self.time += dt;
-        if self.finish_step() {
+        if bad {
             self.check_stability()?;
         }
         Ok(StepStats {
@@ -915,24 +957,129 @@ impl DemSystem {
         })
     }
 
-    /// One sweep ending the step: the totals (as [`DemSystem::assemble_totals`]), the second
-    /// half kick and the cheap stability screen; true when some sphere fails the screen
-    /// ([`DemSystem::check_stability`] then diagnoses).
-    fn finish_step(&mut self) -> bool {
-        // A screen without square roots that flags a superset of the spheres failing the
-        // exact check (bound shrunk by 1e-9 against the rounding of the squares; NaN fails
-        // every comparison, so non-finite states and positions are flagged too).
+    /// Phase 1 of a step, per block: half kick, drift, orientation update, and (storage in
+    /// slot order) the contact rows with the rebuild test; true when some sphere moved more
+    /// than skin/2 since the last list build.
+    fn drift(&mut self, dt: f64, bounds: &[usize], sorted: bool) -> bool {
+        let s = &mut self.spheres;
+        let (force, torque, kick, fixity) = (&s.force, &s.torque, &self.kick, &s.fixity);
+        let (radius, mass, material) = (&s.radius, &s.mass, &s.material);
+        let v = par::split_mut(&mut s.velocity, bounds);
+        let w = par::split_mut(&mut s.omega, bounds);
+        let x = par::split_mut(&mut s.position, bounds);
+        let q = par::split_mut(&mut s.orientation, bounds);
+        let mut packs: Vec<Option<PackBlock<'_>>> = match self.contacts.as_mut() {
+            Some(c) if sorted => c.pack_blocks().into_iter().map(Some).collect(),
+            _ => Vec::new(),
+        };
+        packs.resize_with(bounds.len() - 1, || None);
+        let mut items = Vec::with_capacity(bounds.len() - 1);
+        for (b, ((((v, w), x), q), pack)) in v.into_iter().zip(w).zip(x).zip(q).zip(packs).enumerate() {
+            items.push((bounds[b], v, w, x, q, pack));
+        }
+        let moved = par::run_blocks(items, |(k0, v, w, x, q, mut pack)| {
+            let n = v.len();
+            let (w, x, q) = (&mut w[..n], &mut x[..n], &mut q[..n]);
+            let r = k0..k0 + n;
+            let (force, torque) = (&force[r.clone()], &torque[r.clone()]);
+            let (kick, fixity) = (&kick[r.clone()], &fixity[r.clone()]);
+            let (radius, mass, material) = (&radius[r.clone()], &mass[r.clone()], &material[r]);
+            let mut moved = false;
+            for i in 0..n {
+                let fx = fixity[i];
+                let [hv, hw] = kick[i];
+                if !fx.translation {
+                    v[i] += force[i] * hv;
+                }
+                if !fx.rotation {
+                    w[i] += torque[i] * hw;
+                }
+                x[i] += v[i] * dt;
+                if w[i] != DVec3::ZERO {
+                    q[i] = (rotation(w[i] * dt) * q[i]).normalize();
+                }
+                if let Some(p) = pack.as_mut() {
+                    moved |= p.set(i, x[i], v[i], w[i], radius[i], mass[i], material[i]);
+                }
+            }
+            moved
+        });
+        moved.into_iter().any(|m| m)
+    }
+
+    /// Phases 2 and 3 of a step (or the initial evaluation with `kick` false): bond loads and
+    /// the contacts' boundary layers, then per block the contact sums, the bond sums, the
+    /// totals, the second half kick and the stability screen. Returns (some sphere failed the
+    /// screen, bonds broken).
+    fn forces(&mut self, dt: f64, blocks: usize, kick: bool, rebuilt: bool) -> (bool, usize) {
+        let mut rebuilt = rebuilt;
+        let n = self.spheres.len();
+        // Phase 2: bonds (equal blocks of bonds) and the contacts' boundary layers.
+        let bond_bounds = par::even_bounds(self.bonds.len(), blocks);
+        {
+            let s = &self.spheres;
+            let end = |k: usize| BondEnd {
+                position: s.position[k],
+                velocity: s.velocity[k],
+                omega: s.omega[k],
+            };
+            let mut edges: Vec<Option<EdgeTask<'_>>> = match self.contacts.as_mut() {
+                Some(c) => c.edge_tasks(dt).into_iter().map(Some).collect(),
+                None => Vec::new(),
+            };
+            let chunks = par::split_mut(&mut self.bonds, &bond_bounds);
+            let parts = chunks.len().max(edges.len());
+            edges.resize_with(parts, || None);
+            let mut items: Vec<(Option<&mut [Bond]>, Option<EdgeTask<'_>>)> = edges
+                .into_iter()
+                .map(|e| (None, e))
+                .collect();
+            for (item, chunk) in items.iter_mut().zip(chunks) {
+                item.0 = Some(chunk);
+            }
+            par::run_blocks(items, |(chunk, edge)| {
+                for b in chunk.into_iter().flatten() {
+                    if b.broken {
+                        continue;
+                    }
+                    b.loads = evaluate(&b.params, &mut b.state, &end(b.ia), &end(b.ib), dt);
+                    if b.exceeds_strength() {
+                        b.broken = true;
+                        b.loads = BondLoads::default();
+                    }
+                }
+                if let Some(e) = edge {
+                    e.run();
+                }
+            });
+        }
+        let mut broken_now = 0;
+        if self.breakable {
+            let before = self.excluded_count();
+            let after = self.bonds.iter().filter(|b| !b.broken).count();
+            broken_now = before - after;
+            if broken_now > 0 {
+                self.update_exclusions();
+                if self.contacts.is_some() {
+                    // The broken pairs may touch now: rebuild, re-sort, redo the layers.
+                    rebuilt |= self.refresh_contacts(blocks);
+                    if let Some(c) = self.contacts.as_mut() {
+                        par::run_blocks(c.edge_tasks(dt), EdgeTask::run);
+                    }
+                }
+            }
+        }
+        // Phase 3, per block of storage (= slot blocks with contacts).
+        let bounds = match self.contacts.as_ref() {
+            Some(c) => c.block_slots().to_vec(),
+            None => par::even_bounds(n, blocks),
+        };
         let v2max = self.max_speed * self.max_speed * (1.0 - 1e-9);
         let (lo, hi) = (self.config.domain_min, self.config.domain_max);
         let has_bonds = !self.bonds.is_empty();
+        let (bonds, inc) = (&self.bonds, &self.incidence);
         let s = &mut self.spheres;
-        let (bf, bt, cf, ct) = (
-            &self.bond_force,
-            &self.bond_torque,
-            &self.contact_force,
-            &self.contact_torque,
-        );
-        let (ef, et, weight, kick, fixity, pos, rad) = (
+        let (ef, et, weight, kicks, fixity, pos, rad) = (
             &s.external_force,
             &s.external_torque,
             &self.weight,
@@ -941,35 +1088,61 @@ impl DemSystem {
             &s.position,
             &s.radius,
         );
-        // Per chunk, every array sliced to the chunk's length (no bounds checks inside).
-        let chunk = |c: usize,
-                     f: &mut [DVec3],
-                     t: &mut [DVec3],
-                     v: &mut [DVec3],
-                     w: &mut [DVec3]|
-         -> bool {
+        let mut mains: Vec<Option<MainTask<'_>>> = match self.contacts.as_mut() {
+            Some(c) => c.main_tasks(dt).into_iter().map(Some).collect(),
+            None => Vec::new(),
+        };
+        mains.resize_with(bounds.len() - 1, || None);
+        let bf = par::split_mut(&mut self.bond_force, &bounds);
+        let bt = par::split_mut(&mut self.bond_torque, &bounds);
+        let cf = par::split_mut(&mut self.contact_force, &bounds);
+        let ct = par::split_mut(&mut self.contact_torque, &bounds);
+        let f = par::split_mut(&mut s.force, &bounds);
+        let t = par::split_mut(&mut s.torque, &bounds);
+        let v = par::split_mut(&mut s.velocity, &bounds);
+        let w = par::split_mut(&mut s.omega, &bounds);
+        let mut items = Vec::with_capacity(bounds.len() - 1);
+        for (b, ((((((((bf, bt), cf), ct), f), t), v), w), main)) in bf
+            .into_iter()
+            .zip(bt)
+            .zip(cf)
+            .zip(ct)
+            .zip(f)
+            .zip(t)
+            .zip(v)
+            .zip(w)
+            .zip(mains)
+            .enumerate()
+        {
+            items.push((bounds[b], bf, bt, cf, ct, f, t, v, w, main));
+        }
+        let results = par::run_blocks(items, |(k0, bf, bt, cf, ct, f, t, v, w, main)| {
             let n = f.len();
+            let stats = main.map(|m| m.run(cf, ct));
+            let (bf, bt, cf, ct) = (&mut bf[..n], &mut bt[..n], &cf[..n], &ct[..n]);
             let (t, v, w) = (&mut t[..n], &mut v[..n], &mut w[..n]);
-            let r0 = c * par::CHUNK;
-            let r = r0..r0 + n;
-            let (cf, ct, ef, et) = (
-                &cf[r.clone()],
-                &ct[r.clone()],
-                &ef[r.clone()],
-                &et[r.clone()],
-            );
-            let (weight, kick, fixity) = (&weight[r.clone()], &kick[r.clone()], &fixity[r.clone()]);
-            let (pos, rad) = (&pos[r.clone()], &rad[r.clone()]);
-            let (bf, bt) = if has_bonds {
-                (&bf[r.clone()], &bt[r])
-            } else {
-                (&[][..], &[][..])
-            };
+            let r = k0..k0 + n;
+            let (ef, et, weight) = (&ef[r.clone()], &et[r.clone()], &weight[r.clone()]);
+            let (kicks, fixity) = (&kicks[r.clone()], &fixity[r.clone()]);
+            let (pos, rad) = (&pos[r.clone()], &rad[r]);
             let mut bad = false;
             for i in 0..n {
                 // Without bonds the bond sums are +0 (never written): the same sums bitwise.
                 let (b_f, b_t) = if has_bonds {
-                    (bf[i], bt[i])
+                    let (mut ff, mut tt) = (DVec3::ZERO, DVec3::ZERO);
+                    for &(bi, is_a) in inc.of(k0 + i) {
+                        let l = &bonds[bi].loads;
+                        if is_a {
+                            ff += l.force_a;
+                            tt += l.torque_a;
+                        } else {
+                            ff -= l.force_a;
+                            tt += l.torque_b;
+                        }
+                    }
+                    bf[i] = ff;
+                    bt[i] = tt;
+                    (ff, tt)
                 } else {
                     (DVec3::ZERO, DVec3::ZERO)
                 };
@@ -977,92 +1150,38 @@ impl DemSystem {
                 let ti = (b_t + ct[i]) + et[i];
                 f[i] = fi;
                 t[i] = ti;
-                let fx = fixity[i];
-                let [hv, hw] = kick[i];
-                if !fx.translation {
-                    v[i] += fi * hv;
-                }
-                if !fx.rotation {
-                    w[i] += ti * hw;
-                }
-                let (x, r) = (pos[i], rad[i]);
-                bad |= !((v[i].length_squared() <= v2max)
-                    & (w[i].length_squared() * (r * r) <= v2max)
-                    & x.cmpge(lo).all()
-                    & x.cmple(hi).all());
-            }
-            bad
-        };
-        par::chunks_mut4_any(
-            &mut s.force,
-            &mut s.torque,
-            &mut s.velocity,
-            &mut s.omega,
-            chunk,
-        )
-    }
-
-    /// Bond and contact forces and torques of the current state, history increments over
-    /// `dt`; returns the number of bonds that broke (the totals follow in
-    /// [`DemSystem::assemble_totals`] or [`DemSystem::finish_step`]).
-    fn compute_forces(&mut self, dt: f64) -> usize {
-        let s = &self.spheres;
-        let end = |k: usize| BondEnd {
-            position: s.position[k],
-            velocity: s.velocity[k],
-            omega: s.omega[k],
-        };
-        par::for_each_mut(&mut self.bonds, |_, b| {
-            if b.broken {
-                return;
-            }
-            b.loads = evaluate(&b.params, &mut b.state, &end(b.ia), &end(b.ib), dt);
-            if b.exceeds_strength() {
-                b.broken = true;
-                b.loads = BondLoads::default();
-            }
-        });
-        let mut broken_now = 0;
-        if self.breakable {
-            let before = self.excluded_count();
-            let after = self.bonds.iter().filter(|b| !b.broken).count();
-            broken_now = before - after;
-            if broken_now > 0 {
-                self.update_exclusions();
-            }
-        }
-        if !self.bonds.is_empty() {
-            // (Without bonds the bond sums stay +0 from construction.)
-            let (bonds, inc) = (&self.bonds, &self.incidence);
-            par::for_each_mut2(&mut self.bond_force, &mut self.bond_torque, |k, f, t| {
-                let (mut ff, mut tt) = (DVec3::ZERO, DVec3::ZERO);
-                for &(bi, is_a) in inc.of(k) {
-                    let l = &bonds[bi].loads;
-                    if is_a {
-                        ff += l.force_a;
-                        tt += l.torque_a;
-                    } else {
-                        ff -= l.force_a;
-                        tt += l.torque_b;
+                if kick {
+                    let fx = fixity[i];
+                    let [hv, hw] = kicks[i];
+                    if !fx.translation {
+                        v[i] += fi * hv;
                     }
+                    if !fx.rotation {
+                        w[i] += ti * hw;
+                    }
+                    let (x, r) = (pos[i], rad[i]);
+                    bad |= !((v[i].length_squared() <= v2max)
+                        & (w[i].length_squared() * (r * r) <= v2max)
+                        & x.cmpge(lo).all()
+                        & x.cmple(hi).all());
                 }
-                *f = ff;
-                *t = tt;
-            });
-        }
-        if self.contacts.is_none() {
-            self.contact_force.fill(DVec3::ZERO);
-            self.contact_torque.fill(DVec3::ZERO);
-        }
-        self.last_contacts = self.contacts.as_mut().map(|c| {
-            c.assign(
-                &self.spheres,
-                dt,
-                &mut self.contact_force,
-                &mut self.contact_torque,
-            )
+            }
+            (bad, stats)
         });
-        broken_now
+        let mut bad = false;
+        let mut stats: Option<ContactStats> = None;
+        for (b, st) in results {
+            bad |= b;
+            if let Some(st) = st {
+                stats = Some(stats.map_or(st, |a| a.merge(st)));
+            }
+        }
+        if self.contacts.is_some() {
+            let mut st = stats.unwrap_or_default();
+            st.rebuilt = rebuilt;
+            self.last_contacts = Some(st);
+        }
+        (bad, broken_now)
     }
 
     /// Number of intact bonds the contact model currently excludes.

@@ -66,20 +66,6 @@ fn check_structure(nl: &NeighborList, n: usize) -> BTreeSet<(u32, u32)> {
             "pair {a}-{b} listed twice"
         );
     }
-    // Incoming CSR (by slot): every pair appears once under its second member, ascending.
-    let (is, ip) = (nl.incoming_start(), nl.incoming_pairs());
-    assert_eq!(is.len(), n + 1);
-    assert_eq!(ip.len(), nl.pair_count());
-    for t in 0..n {
-        let list = &ip[is[t] as usize..is[t + 1] as usize];
-        assert!(
-            list.windows(2).all(|w| w[0] < w[1]),
-            "incoming not ascending"
-        );
-        for &p in list {
-            assert_eq!(nl.pair_second_slot()[p as usize] as usize, t);
-        }
-    }
     set
 }
 
