@@ -42,14 +42,16 @@ fn main() {
         for threads in list {
             let mut sys = settled.clone();
             let (c0, t0) = (cpu_seconds(), std::time::Instant::now());
-            let rate =
-                bench_cases::sphere_steps_per_second(&mut sys, steps, threads).expect("run");
+            let rate = bench_cases::sphere_steps_per_second(&mut sys, steps, threads).expect("run");
             let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
             let ss = sys.spheres().len() as f64 * steps as f64;
+            let c = sys.contact_stats().unwrap_or_default();
             println!(
-                "DemSystem settled, {threads} thread(s), {steps} steps: {rate:.3e} sphere-steps/s ({:.1} ns wall, {:.1} ns CPU per sphere-step)",
+                "DemSystem settled, {threads} thread(s), {steps} steps: {rate:.3e} sphere-steps/s ({:.1} ns wall, {:.1} ns CPU per sphere-step); {} pair, {} wall contacts",
                 wall / ss * 1e9,
-                cpu / ss * 1e9
+                cpu / ss * 1e9,
+                c.pair_contacts,
+                c.wall_contacts,
             );
         }
         return;

@@ -205,18 +205,25 @@ struct Plan {
     slot: Vec<usize>,
     /// First slot of each block's boundary layer (`slot[b + 1]` when it has none).
     layer: Vec<usize>,
+    /// End of each block's head `slot[b]..pre[b]`, evaluated in the first phase beside the
+    /// boundary layers so that phase has about equal work per block (its sums are still
+    /// added in the second phase, in order).
+    pre: Vec<usize>,
     /// Neighbour-list build the plan was made for.
     build: u64,
 }
 
 impl Plan {
-    /// Blocks of about equal work (candidate pairs plus a per-sphere share) over the list.
+    /// Blocks of about equal work (candidate pairs, spheres and candidate walls) over the list.
     fn new(nl: &NeighborList, blocks: usize) -> Plan {
         let ps = nl.pair_start();
         let pj = nl.pair_second_slot();
         let n = ps.len().saturating_sub(1);
         let blocks = blocks.clamp(1, n.max(1));
-        let work = |s: usize| ps[s] as usize + 2 * s;
+        // Work model: a candidate pair 1, a sphere 2, a candidate wall 8 (measured costs on the
+        // settled deck, rounded).
+        let ws = nl.wall_start();
+        let work = |s: usize| ps[s] as usize + 2 * s + 8 * ws[s] as usize;
         let total = work(n);
         let mut slot = Vec::with_capacity(blocks + 1);
         slot.push(0usize);
@@ -234,7 +241,7 @@ impl Plan {
             slot.push(lo.max(*slot.last().unwrap_or(&0)));
         }
         slot.push(n);
-        let layer = slot
+        let layer: Vec<usize> = slot
             .windows(2)
             .map(|w| {
                 (w[0]..w[1])
@@ -246,9 +253,27 @@ impl Plan {
                     .unwrap_or(w[1])
             })
             .collect();
+        let edge = |b: usize| (ps[slot[b + 1]] - ps[layer[b]]) as usize;
+        let target = (0..blocks).map(edge).max().unwrap_or(0);
+        let pre = (0..blocks)
+            .map(|b| {
+                let need = target - edge(b);
+                let (mut lo, mut hi) = (slot[b], layer[b]);
+                while lo < hi {
+                    let mid = (lo + hi) / 2;
+                    if ((ps[mid] - ps[slot[b]]) as usize) < need {
+                        lo = mid + 1;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                lo
+            })
+            .collect();
         Plan {
             slot,
             layer,
+            pre,
             build: nl.builds(),
         }
     }
@@ -258,13 +283,14 @@ impl Plan {
         self.slot.len().saturating_sub(1)
     }
 
-    /// Pair offsets `[main₀, edge₀, main₁, edge₁, …, end]` that split the pair arrays into each
-    /// block's main part and boundary layer.
+    /// Pair offsets `[head₀, main₀, edge₀, head₁, …, end]` that split the pair arrays into
+    /// each block's head, main part and boundary layer.
     fn pair_bounds(&self, nl: &NeighborList) -> Vec<usize> {
         let ps = nl.pair_start();
-        let mut v = Vec::with_capacity(2 * self.blocks() + 1);
+        let mut v = Vec::with_capacity(3 * self.blocks() + 1);
         for b in 0..self.blocks() {
             v.push(ps[self.slot[b]] as usize);
+            v.push(ps[self.pre[b]] as usize);
             v.push(ps[self.layer[b]] as usize);
         }
         v.push(ps[*self.slot.last().unwrap_or(&0)] as usize);
@@ -399,6 +425,7 @@ pub struct ContactModel {
     plan: Plan,
     chunk_buf: Vec<ActiveBuf>,
     edge_buf: Vec<ActiveBuf>,
+    head_buf: Vec<ActiveBuf>,
     edge_stats: Vec<ContactStats>,
     identity_order: bool,
     built_ids: Vec<SphereId>,
@@ -557,36 +584,48 @@ fn apply_pairs(
 }
 
 /// First phase of one block's pair pass: the contacts of its boundary layer, kept for
-/// [`MainTask::run`] of this block and of the later blocks they reach.
+/// [`MainTask::run`] of this block and of the later blocks they reach, and those of its head
+/// (kept for this block's [`MainTask::run`]).
 pub(crate) struct EdgeTask<'a> {
     ctx: Ctx<'a>,
     nl: &'a NeighborList,
-    s0: usize,
-    s1: usize,
-    shear: &'a mut [DVec3],
-    buf: &'a mut ActiveBuf,
+    /// Head `h0..h1` and boundary layer `e0..e1`.
+    h0: usize,
+    h1: usize,
+    e0: usize,
+    e1: usize,
+    head_shear: &'a mut [DVec3],
+    edge_shear: &'a mut [DVec3],
+    head: &'a mut ActiveBuf,
+    edge: &'a mut ActiveBuf,
     stats: &'a mut ContactStats,
 }
 
 impl EdgeTask<'_> {
-    /// Evaluates the boundary layer's touching pairs (histories advanced).
+    /// Evaluates the touching pairs of the head and of the boundary layer (histories
+    /// advanced).
     pub(crate) fn run(self) {
-        let p_base = self.nl.pair_start()[self.s0] as usize;
-        self.buf
-            .collect(self.ctx.xr, self.nl, self.s0, self.s1, p_base, self.shear);
-        let ratio = kernel::pair_batch(
-            &self.ctx.sphere_data(),
-            &self.ctx.pair_const[p_base..],
-            self.ctx.dt,
-            &self.buf.act,
-            self.shear,
-            &mut self.buf.out,
-        );
-        *self.stats = ContactStats {
-            pair_contacts: self.buf.act.len(),
-            max_overlap_ratio: ratio,
-            ..ContactStats::default()
-        };
+        let sd = self.ctx.sphere_data();
+        let ps = self.nl.pair_start();
+        let mut stats = ContactStats::default();
+        for (s0, s1, shear, buf) in [
+            (self.h0, self.h1, self.head_shear, self.head),
+            (self.e0, self.e1, self.edge_shear, self.edge),
+        ] {
+            let p_base = ps[s0] as usize;
+            buf.collect(self.ctx.xr, self.nl, s0, s1, p_base, shear);
+            let ratio = kernel::pair_batch(
+                &sd,
+                &self.ctx.pair_const[p_base..],
+                self.ctx.dt,
+                &buf.act,
+                shear,
+                &mut buf.out,
+            );
+            stats.pair_contacts += buf.act.len();
+            stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
+        }
+        *self.stats = stats;
     }
 }
 
@@ -595,12 +634,14 @@ pub(crate) struct MainTask<'a> {
     ctx: Ctx<'a>,
     nl: &'a NeighborList,
     s0: usize,
+    pre: usize,
     layer: usize,
     s1: usize,
     shear: &'a mut [DVec3],
     wall_hist: &'a mut [Vec<FeatureHistory>],
     buf: &'a mut ActiveBuf,
     earlier: &'a [ActiveBuf],
+    head: &'a ActiveBuf,
     edge: &'a ActiveBuf,
     edge_stats: ContactStats,
 }
@@ -610,7 +651,7 @@ impl MainTask<'_> {
     /// `sum_t[s − s0]` (formed from zero in the order of the module docs) and returns the
     /// block's statistics (its boundary layer's included).
     pub(crate) fn run(self, sum_f: &mut [DVec3], sum_t: &mut [DVec3]) -> ContactStats {
-        let (s0, layer, s1) = (self.s0, self.layer, self.s1);
+        let (s0, pre, layer, s1) = (self.s0, self.pre, self.layer, self.s1);
         let n = s1 - s0;
         let (sum_f, sum_t) = (&mut sum_f[..n], &mut sum_t[..n]);
         sum_f.fill(DVec3::ZERO);
@@ -627,8 +668,9 @@ impl MainTask<'_> {
         }
         let mut stats = self.edge_stats;
         let sd = self.ctx.sphere_data();
-        let p_base = self.nl.pair_start()[s0] as usize;
-        let mut c0 = s0;
+        apply_pairs(&self.head.act, &self.head.out, s0, s1, sum_f, sum_t);
+        let p_base = self.nl.pair_start()[pre] as usize;
+        let mut c0 = pre;
         while c0 < layer {
             let c1 = (c0 + CHUNK_SLOTS).min(layer);
             self.buf
@@ -700,7 +742,7 @@ impl PackBlock<'_> {
         self.xr[i] = kernel::Sphere4 { x, r };
         self.rows[i] = kernel::Row { x, v, w, r, m, mat };
         let d2 = (x - self.reference[i]).length_squared();
-        !(d2 <= self.lim)
+        d2 > self.lim || d2.is_nan()
     }
 }
 
@@ -814,6 +856,7 @@ impl ContactModel {
             plan: Plan::default(),
             chunk_buf: Vec::new(),
             edge_buf: Vec::new(),
+            head_buf: Vec::new(),
             edge_stats: Vec::new(),
             identity_order: false,
             built_ids: Vec::new(),
@@ -1007,6 +1050,7 @@ impl ContactModel {
         let b = self.plan.blocks();
         self.chunk_buf.resize_with(b, ActiveBuf::default);
         self.edge_buf.resize_with(b, ActiveBuf::default);
+        self.head_buf.resize_with(b, ActiveBuf::default);
         self.edge_stats.resize(b, ContactStats::default());
     }
 
@@ -1083,24 +1127,36 @@ impl ContactModel {
         };
         let nl = &self.neighbor;
         let plan = &self.plan;
-        let pieces = split_at_bounds(&mut self.shear[..n_pairs], &pb);
-        pieces
-            .into_iter()
-            .skip(1)
-            .step_by(2)
-            .zip(self.edge_buf.iter_mut())
+        let mut pieces = split_at_bounds(&mut self.shear[..n_pairs], &pb).into_iter();
+        let mut tasks = Vec::with_capacity(plan.blocks());
+        for (b, ((edge, head), stats)) in self
+            .edge_buf
+            .iter_mut()
+            .zip(self.head_buf.iter_mut())
             .zip(self.edge_stats.iter_mut())
             .enumerate()
-            .map(|(b, ((shear, buf), stats))| EdgeTask {
+            .take(plan.blocks())
+        {
+            let (Some(head_shear), Some(_), Some(edge_shear)) =
+                (pieces.next(), pieces.next(), pieces.next())
+            else {
+                break;
+            };
+            tasks.push(EdgeTask {
                 ctx,
                 nl,
-                s0: plan.layer[b],
-                s1: plan.slot[b + 1],
-                shear,
-                buf,
+                h0: plan.slot[b],
+                h1: plan.pre[b],
+                e0: plan.layer[b],
+                e1: plan.slot[b + 1],
+                head_shear,
+                edge_shear,
+                head,
+                edge,
                 stats,
-            })
-            .collect()
+            });
+        }
+        tasks
     }
 
     /// The main tasks of the plan's blocks (second phase, after every [`EdgeTask`] ran).
@@ -1125,10 +1181,12 @@ impl ContactModel {
         let hist = split_at_bounds(&mut self.wall_hist[..n_cand], &wb);
         let pieces = split_at_bounds(&mut self.shear[..n_pairs], &pb);
         let edge_buf = &self.edge_buf;
+        let head_buf = &self.head_buf;
         let edge_stats = &self.edge_stats;
         pieces
             .into_iter()
-            .step_by(2)
+            .skip(1)
+            .step_by(3)
             .zip(hist)
             .zip(self.chunk_buf.iter_mut())
             .enumerate()
@@ -1136,12 +1194,14 @@ impl ContactModel {
                 ctx,
                 nl,
                 s0: plan.slot[b],
+                pre: plan.pre[b],
                 layer: plan.layer[b],
                 s1: plan.slot[b + 1],
                 shear,
                 wall_hist,
                 buf,
                 earlier: &edge_buf[..b],
+                head: &head_buf[b],
                 edge: &edge_buf[b],
                 edge_stats: edge_stats[b],
             })

@@ -275,7 +275,10 @@ impl NeighborList {
         let order = std::mem::take(&mut self.order);
         let n = order.len();
         if self.ref_position.len() == n && self.ref_radius.len() == n && self.ref_id.len() == n {
-            self.ref_position = order.iter().map(|&k| self.ref_position[k as usize]).collect();
+            self.ref_position = order
+                .iter()
+                .map(|&k| self.ref_position[k as usize])
+                .collect();
             self.ref_radius = order.iter().map(|&k| self.ref_radius[k as usize]).collect();
             self.ref_id = order.iter().map(|&k| self.ref_id[k as usize]).collect();
         }
@@ -417,7 +420,9 @@ impl NeighborList {
         }
         // Internal axes by ascending cell count (ties by physical axis: deterministic).
         let mut axes = [0usize, 1, 2];
-        axes.sort_by(|&a, &b| d[a].total_cmp(&d[b]).then(a.cmp(&b)));
+        if std::env::var("RODFLOW_NOAXES").is_err() {
+            axes.sort_by(|&a, &b| d[a].total_cmp(&d[b]).then(a.cmp(&b)));
+        }
         let grid = Grid {
             origin: lo,
             inv_h: 1.0 / h,

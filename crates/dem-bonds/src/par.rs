@@ -67,14 +67,36 @@ pub(crate) fn even_bounds(n: usize, blocks: usize) -> Vec<usize> {
 
 /// `f` applied to every item, one rayon task per item when there are several (results in item
 /// order; each item computes the same either way).
+///
+/// A task that finishes while another task of the same call is still running on some other
+/// thread spins (without sleeping) until that one is done too: the region then ends on all
+/// threads together and the pool's workers are still awake when the next region of the step
+/// starts (on this VM waking a sleeping worker costs about 0.1 ms, more than a block's work).
+/// A task never waits for one that has not started (it may be queued behind this one), so
+/// the wait cannot deadlock.
 pub(crate) fn run_blocks<T, R, F>(items: Vec<T>, f: F) -> Vec<R>
 where
     T: Send,
     R: Send,
     F: Fn(T) -> R + Sync + Send,
 {
+    use std::sync::atomic::{AtomicUsize, Ordering};
     if items.len() > 1 {
-        items.into_par_iter().with_max_len(1).map(f).collect()
+        let started = AtomicUsize::new(0);
+        let done = AtomicUsize::new(0);
+        items
+            .into_par_iter()
+            .with_max_len(1)
+            .map(|item| {
+                started.fetch_add(1, Ordering::AcqRel);
+                let r = f(item);
+                done.fetch_add(1, Ordering::AcqRel);
+                while done.load(Ordering::Acquire) < started.load(Ordering::Acquire) {
+                    std::hint::spin_loop();
+                }
+                r
+            })
+            .collect()
     } else {
         items.into_iter().map(f).collect()
     }

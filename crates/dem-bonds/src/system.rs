@@ -974,7 +974,9 @@ impl DemSystem {
         };
         packs.resize_with(bounds.len() - 1, || None);
         let mut items = Vec::with_capacity(bounds.len() - 1);
-        for (b, ((((v, w), x), q), pack)) in v.into_iter().zip(w).zip(x).zip(q).zip(packs).enumerate() {
+        for (b, ((((v, w), x), q), pack)) in
+            v.into_iter().zip(w).zip(x).zip(q).zip(packs).enumerate()
+        {
             items.push((bounds[b], v, w, x, q, pack));
         }
         let moved = par::run_blocks(items, |(k0, v, w, x, q, mut pack)| {
@@ -1030,10 +1032,8 @@ impl DemSystem {
             let chunks = par::split_mut(&mut self.bonds, &bond_bounds);
             let parts = chunks.len().max(edges.len());
             edges.resize_with(parts, || None);
-            let mut items: Vec<(Option<&mut [Bond]>, Option<EdgeTask<'_>>)> = edges
-                .into_iter()
-                .map(|e| (None, e))
-                .collect();
+            let mut items: Vec<(Option<&mut [Bond]>, Option<EdgeTask<'_>>)> =
+                edges.into_iter().map(|e| (None, e)).collect();
             for (item, chunk) in items.iter_mut().zip(chunks) {
                 item.0 = Some(chunk);
             }
@@ -1368,12 +1368,15 @@ fn rotation(phi: DVec3) -> DQuat {
     let x = 0.25 * phi.length_squared();
     if x < 0.01 {
         // cos a = Σ (-x)^k/(2k)!, sin(a)/a = Σ (-x)^k/(2k+1)!, k = 0..5, Horner in x = a².
+        // (Coefficients as constant products, no division in the chain.)
         let c = 1.0
             - x * (1.0 / 2.0
-                - x * (1.0 / 24.0 - x * (1.0 / 720.0 - x * (1.0 / 40320.0 - x / 3628800.0))));
+                - x * (1.0 / 24.0
+                    - x * (1.0 / 720.0 - x * (1.0 / 40320.0 - x * (1.0 / 3628800.0)))));
         let sa = 1.0
             - x * (1.0 / 6.0
-                - x * (1.0 / 120.0 - x * (1.0 / 5040.0 - x * (1.0 / 362880.0 - x / 39916800.0))));
+                - x * (1.0 / 120.0
+                    - x * (1.0 / 5040.0 - x * (1.0 / 362880.0 - x * (1.0 / 39916800.0)))));
         let v = phi * (0.5 * sa);
         DQuat::from_xyzw(v.x, v.y, v.z, c)
     } else {
