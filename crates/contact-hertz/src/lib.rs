@@ -19,6 +19,8 @@
 //!
 //! With overlap δ, `s = √(R* δ)` (the one square root of the normal law):
 //!
+//! * unit normal (`src/pair_gran_base.h`): `n̂ = d · (1/|d|)` with `d = x_i − x_j`, one
+//!   division and three products (LIGGGHTS' `rinv = 1.0/r; enx = delx*rinv`).
 //! * normal (`src/normal_model_hertz.h`): `k_n = 4/3 E* s`, `S_n = 2 E* s`,
 //!   `γ_n = −2 √(5/6) β √(S_n m*)`, `F_n = k_n δ − γ_n v_n` with `v_n = (v_i − v_j)·n̂`
 //!   (negative when approaching), so damping is repulsive on approach. No clamp of tensile
@@ -30,7 +32,10 @@
 //!   (REFERENCES §A). `R* = R_i R_j/(R_i+R_j)`, `m* = m_i m_j/(m_i+m_j)`
 //!   (`src/pair_gran_base.h`); for a wall `R* = R_i`, `m* = m_i` (`src/fix_wall_gran_base.h`).
 //! * tangential (`src/tangential_model_history.h`): `k_t = S_t = 8 G* s`,
-//!   `γ_t = −2 √(5/6) β √(S_t m*)` (`tangential_damping on`, the default). Each step the shear
+//!   `γ_t = −2 √(5/6) β √(S_t m*)` (`tangential_damping on`, the default), evaluated here as
+//!   `γ_t = γ_n · √(S_t/S_n)` with `√(S_t/S_n) = √(4 G*/E*)` precomputed per pair
+//!   ([`PairCoefficients::tangential_damping_factor`]): one square root less per contact; it
+//!   differs from LIGGGHTS' `sqrt(St*meff)` form only by rounding (a few ulp). Each step the shear
 //!   displacement is incremented by `v_t,rel Δt` and then **projected** onto the current tangent
 //!   plane (`shear −= (shear·n̂) n̂`) **without rescaling** to its previous length. The spring
 //!   force is `−k_t shear` with the *current* `k_t`. Coulomb test on the **spring force only**:
@@ -208,6 +213,16 @@ pub struct PairCoefficients {
     pub friction: f64,
     /// Pair rolling friction coefficient μ_r.
     pub rolling_friction: f64,
+    /// `√(S_t/S_n) = √(4 G*/E*)`, derived from `e_star` and `g_star` by every constructor (so
+    /// build a changed pair with [`PairCoefficients::from_effective`], not by editing the
+    /// moduli); see [`PairCoefficients::tangential_damping_factor`].
+    tangential_damping_factor: f64,
+}
+
+/// `√(S_t/S_n) = √(8 G* s / (2 E* s)) = √(4 G*/E*)`: the ratio γ_t/γ_n of the Hertz–Mindlin
+/// damping coefficients (crate docs, tangential law).
+fn damping_factor(e_star: f64, g_star: f64) -> f64 {
+    (4.0 * g_star / e_star).sqrt()
 }
 
 /// Effective Young's modulus E* of two materials (LIGGGHTS `createYeff`).
@@ -238,9 +253,14 @@ impl PairCoefficients {
     /// the arithmetic means (the crate's documented mixing rule). Inputs are assumed valid
     /// ([`Material::validate`]); use [`PairCoefficients::try_new`] to check them.
     pub fn new(a: &Material, b: &Material) -> Self {
+        let (e_star, g_star) = (
+            effective_youngs_modulus(a, b),
+            effective_shear_modulus(a, b),
+        );
         Self {
-            e_star: effective_youngs_modulus(a, b),
-            g_star: effective_shear_modulus(a, b),
+            e_star,
+            g_star,
+            tangential_damping_factor: damping_factor(e_star, g_star),
             beta: beta_from_restitution(0.5 * (a.restitution + b.restitution)),
             friction: 0.5 * (a.friction + b.friction),
             rolling_friction: 0.5 * (a.rolling_friction + b.rolling_friction),
@@ -292,6 +312,7 @@ impl PairCoefficients {
         Ok(Self {
             e_star,
             g_star,
+            tangential_damping_factor: damping_factor(e_star, g_star),
             beta: beta_from_restitution(restitution),
             friction,
             rolling_friction,
@@ -320,6 +341,13 @@ impl PairCoefficients {
             rolling_friction,
             ..self
         })
+    }
+
+    /// `√(S_t/S_n) = √(4 G*/E*)`, the factor with which [`contact_force`] forms the tangential
+    /// damping coefficient from the normal one, `γ_t = γ_n · √(S_t/S_n)` (crate docs).
+    #[inline]
+    pub fn tangential_damping_factor(&self) -> f64 {
+        self.tangential_damping_factor
     }
 
     /// The pair restitution coefficient e recovered from β.
@@ -378,8 +406,11 @@ impl ContactKinematics {
         }
         let dist = dist2.sqrt();
         let overlap = rsum - dist;
+        // One division, then three products, as LIGGGHTS (`pair_gran_base.h`:
+        // `rinv = 1.0/r; enx = delx*rinv`).
+        let rinv = 1.0 / dist;
         Some(ContactKinematics {
-            normal: d / dist,
+            normal: d * rinv,
             overlap,
             r_eff: r_i * r_j / rsum,
             m_eff: m_i * m_j / (m_i + m_j),
@@ -498,7 +529,9 @@ pub fn contact_force(
     let kt = st;
     let (gamman, gammat) = if coef.beta != 0.0 {
         let c = -2.0 * SQRT_FIVE_SIXTHS * coef.beta;
-        (c * (sn * m).sqrt(), c * (st * m).sqrt())
+        // γ_t = γ_n √(S_t/S_n): LIGGGHTS' `sqrt(St*meff)` up to rounding, one sqrt less.
+        let gamman = c * (sn * m).sqrt();
+        (gamman, gamman * coef.tangential_damping_factor)
     } else {
         (0.0, 0.0)
     };

@@ -198,7 +198,7 @@ proptest! {
         let still = Pair { vi: n * 0.3, vj: DVec3::ZERO, wi: t * w, wj: DVec3::ZERO, ..p };
         let k = kin(&still);
         let mut h = TangentialHistory::default();
-        let cfrict = PairCoefficients { friction: 0.0, ..c };
+        let cfrict = c.with_friction(0.0).expect("μ = 0 is valid");
         let f = contact_force(&cfrict, &k, &mut h, 1e-6);
         let kn_delta = 4.0 / 3.0 * c.e_star * (k.r_eff * k.overlap).sqrt() * k.overlap;
         prop_assert!((f.normal_elastic - kn_delta).abs() <= 1e-12 * kn_delta);

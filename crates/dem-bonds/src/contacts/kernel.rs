@@ -10,16 +10,20 @@
 //! either sign compare equal and never change a non-zero result). The property test
 //! `kernel_matches_contact_force_bitwise` (tests/contacts_kernel.rs) pins this, so a change of
 //! the contact law in contact-hertz cannot silently diverge from this copy. Only the
-//! instruction count differs (no per-contact struct marshalling, SIMD lanes: 2 with SSE2, 4
-//! when the build enables AVX2, e.g. `-C target-cpu=native`).
+//! instruction count differs (no per-contact struct marshalling, SIMD lanes).
+//!
+//! [`LANES`] = 4 also with plain SSE2 (two xmm registers per lane array): the law is a chain
+//! of dependent square roots and divisions (|d|, √(R*δ), √(S_n m*), 1/|ω_rel|), and two
+//! independent register halves keep the divider busy while one half waits (≈ 9 % of the whole
+//! contact step on the settled 8000-sphere deck against 2 lanes; 8 lanes spill and lose).
 
 use contact_hertz::PairCoefficients;
 use glam::DVec3;
 use std::array::from_fn;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-/// Contacts evaluated together.
-pub(crate) const LANES: usize = if cfg!(target_feature = "avx2") { 4 } else { 2 };
+/// Contacts evaluated together (module docs: 4 with SSE2 or AVX2).
+pub(crate) const LANES: usize = 4;
 
 /// `√(5/6)` exactly as contact-hertz's damping prefactor.
 const SQRT_FIVE_SIXTHS: f64 = 0.912_870_929_175_276_9;
@@ -138,14 +142,6 @@ impl V {
             x: self.x * s,
             y: self.y * s,
             z: self.z * s,
-        }
-    }
-    #[inline(always)]
-    fn div(self, s: F) -> V {
-        V {
-            x: self.x / s,
-            y: self.y / s,
-            z: self.z / s,
         }
     }
     #[inline(always)]
@@ -289,6 +285,7 @@ pub(crate) fn pair_batch(
             from_fn(|l| &s.coef[s.rows[ia[l]].mat as usize * s.n_mat + s.rows[ib[l]].mat as usize]);
         let cf = |f: fn(&PairCoefficients) -> f64| F(from_fn(|l| f(coefs[l])));
         let (e_star, g_star, beta) = (cf(|c| c.e_star), cf(|c| c.g_star), cf(|c| c.beta));
+        let damp_t = cf(|c| c.tangential_damping_factor());
         let (friction, rolling) = (cf(|c| c.friction), cf(|c| c.rolling_friction));
         let ri: [&Row; LANES] = ia.map(|k| &s.rows[k]);
         let rj: [&Row; LANES] = ib.map(|k| &s.rows[k]);
@@ -308,7 +305,7 @@ pub(crate) fn pair_batch(
         let dist2 = d.dot(d);
         let dist = dist2.sqrt();
         let overlap = rsum - dist;
-        let n = d.div(dist);
+        let n = d.scale(F::splat(1.0) / dist);
         let consts: [&PairConst; LANES] = hk.map(|h| &pc[h]);
         let r_eff = F(consts.map(|c| c.r_eff));
         let m_eff = F(consts.map(|c| c.m_eff));
@@ -330,7 +327,7 @@ pub(crate) fn pair_batch(
         // changes at most the sign of a zero result (F_n = k_n δ − γ v_n with k_n δ > 0).
         let c = F::splat(-2.0 * SQRT_FIVE_SIXTHS) * beta;
         let gamman = c * (sn * m_eff).sqrt();
-        let gammat = c * (st * m_eff).sqrt();
+        let gammat = gamman * damp_t;
         let vn = v_rel.dot(n);
         let fn_elastic = kn * delta;
         let fn_total = fn_elastic - gamman * vn;
