@@ -33,10 +33,10 @@ fn main() {
     let threads = env("RODFLOW_THREADS", 1) as usize;
     if env("RODFLOW_SYSTEM", 0) == 3 {
         // The full DemSystem on the settled deck (as `cargo xtask bench dem`): RODFLOW_THREADS
-        // threads, or 1, 2, 1, 2 threads on clones of one settled state when it is unset.
+        // (a comma list of thread counts), or 1, 2, 1, 2 threads on clones of one settled state when it is unset.
         let settled = bench_cases::settled_deck(bench_cases::DECK_SPHERES, 15_000).expect("deck");
         let list: Vec<usize> = match std::env::var("RODFLOW_THREADS") {
-            Ok(t) => vec![t.parse().unwrap_or(1)],
+            Ok(t) => t.split(',').filter_map(|x| x.trim().parse().ok()).collect(),
             Err(_) => vec![1, 2, 1, 2],
         };
         for threads in list {

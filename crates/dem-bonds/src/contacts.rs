@@ -37,12 +37,24 @@
 //! order or the thread count): the reactions of the pairs in which it is the second member
 //! (ascending pair index), then the sum of its own pairs (as first member; summed from zero),
 //! then each candidate wall's sum (summed from zero over its features); the total is then added
-//! to the caller's value. With one thread the pair pass scatters directly (a pair's second member
-//! always sits at a later slot, so its reactions arrive before its own sum is added); with more
-//! threads pair forces are computed in parallel into per-pair reactions and per-slot sums that a
-//! second parallel pass gathers in the same order. The results are therefore **bitwise identical
-//! for any number of threads and any storage order**. A neighbour-list rebuild reorders the sums
-//! (the cell order changes), so runs that rebuild at different steps agree only to rounding.
+//! to the caller's value. The pair pass scatters directly: a pair's second member always sits at
+//! a later slot, so all its reactions arrive before its own sum is added.
+//!
+//! With several rayon threads the slots are cut into one block per thread (about equal
+//! predicted work: candidate pairs, spheres and candidate walls). A block's *boundary layer* is
+//! its tail of first members that have a pair reaching a later block (one cell layer along the
+//! axis with the most cells). The pass then runs in two phases:
+//!
+//! 1. per block, the contacts of its boundary layer and of a *head* of its first slots (sized so
+//!    that every block does about the same work here) are evaluated and kept;
+//! 2. per block, each slot's sum is formed in the serial order: the kept reactions from earlier
+//!    blocks' boundary layers (ascending), then the kept head, the remaining chunks, the own
+//!    boundary layer, and the walls.
+//!
+//! Only the split of the work between threads depends on the block bounds, never the order of
+//! any sum, so the results are **bitwise identical for any number of threads and any storage
+//! order**. A neighbour-list rebuild reorders the sums (the cell order changes), so runs that
+//! rebuild at different steps agree only to rounding.
 
 // CSR walks index several parallel arrays by the same position.
 #![allow(clippy::needless_range_loop)]

@@ -21,6 +21,26 @@
 //! External loads are held constant over a step: [`DemSystem::set_external_loads`] updates
 //! the stored total force at once, so both half kicks of the next step use the new loads.
 //!
+//! # Storage order
+//!
+//! With contacts on, the sphere storage is re-sorted into the neighbour list's cell order at
+//! construction and at every list rebuild (as LAMMPS' and LIGGGHTS' `atom_modify sort`), so a
+//! block of storage is a block of space and each thread's sweeps touch their own memory. The
+//! storage index of a sphere therefore changes during [`DemSystem::step`]; address spheres by
+//! id ([`DemSystem::index_of`], [`Spheres::id`]). Between calls, [`DemSystem::spheres`],
+//! [`DemSystem::contact_forces`] and the arrays of [`DemSystem::set_external_loads`] share one
+//! order. Without contacts the storage keeps the construction order (rods, then free spheres).
+//!
+//! # Parallel step
+//!
+//! Systems of at least 2048 spheres are split into one block per rayon thread, and a step runs
+//! as three parallel regions: (1) half kick, drift, orientation and the contact rows with the
+//! rebuild test; (2) bond loads and the contacts' boundary layers (`crate::contacts`);
+//! (3) per block the contact sums, bond sums, totals, second half kick and stability screen.
+//! Each region ends on all threads together (a finished task spins while another is still
+//! running), so the pool's workers do not fall asleep between regions; waking a sleeping worker
+//! costs about 0.1 ms on the 2-vCPU machine the benchmarks ran on, more than a block's work.
+//!
 //! # Determinism
 //!
 //! Each loop computes per element (bond, or sphere) from the previous stage's arrays and
@@ -642,7 +662,8 @@ impl DemSystem {
         self.steps
     }
 
-    /// The spheres (storage order; use [`DemSystem::index_of`] to find an id).
+    /// The spheres (storage order, which changes at neighbour-list rebuilds when contacts are
+    /// on: module docs, "Storage order"; use [`DemSystem::index_of`] to find an id).
     pub fn spheres(&self) -> &Spheres {
         &self.spheres
     }
@@ -761,9 +782,10 @@ impl DemSystem {
         Ok(())
     }
 
-    /// Reorders the sphere storage: slot `j` receives the sphere now in slot `order[j]`
-    /// (e.g. a spatial sort). Ids, bonds and histories are unchanged; trajectories by id are
-    /// bitwise the same.
+    /// Reorders the sphere storage: slot `j` receives the sphere now in slot `order[j]`.
+    /// Ids, bonds and histories are unchanged; trajectories by id are bitwise the same. With
+    /// contacts on, the next step sorts the storage back into cell order (module docs,
+    /// "Storage order").
     pub fn reorder(&mut self, order: &[usize]) -> Result<(), DemError> {
         let n = self.spheres.len();
         let bad = |reason: String| DemError::InvalidInput {
