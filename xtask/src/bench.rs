@@ -14,6 +14,20 @@ use crate::anchors;
 const SETTLE_STEPS: u64 = 15_000;
 /// Timed steps of the settled bed.
 const TIMED_STEPS: u64 = 2_000;
+/// Timed runs per configuration.
+const REPEATS: usize = 3;
+
+/// Median, minimum and maximum of `v` (sorted in place; `v` not empty).
+fn median_range(v: &mut [f64]) -> (f64, f64, f64) {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let med = if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    };
+    (med, v[0], v[n - 1])
+}
 
 fn dem(root: &Path) -> anyhow::Result<()> {
     let n = 8000;
@@ -27,17 +41,43 @@ fn dem(root: &Path) -> anyhow::Result<()> {
         t0.elapsed().as_secs_f64(),
         settled.energy().kinetic()
     );
-    let mut rates = Vec::new();
-    for threads in [1, 2] {
-        let mut sys = settled.clone();
-        let r = bench_cases::sphere_steps_per_second(&mut sys, TIMED_STEPS, threads)?;
-        println!(
-            "  rodflow settled bed, {threads} thread(s): {r:.4e} sphere-steps/s ({:.1} ns per sphere-step)",
-            1e9 / r
-        );
-        rates.push(r);
+    // The machine's speed drifts by several per cent between runs: each configuration is timed
+    // REPEATS times, interleaved, and the median is reported with the range.
+    // The deck integrates no orientations (settle.in's fix nve/sphere has none); rodflow's
+    // default does, so that cost is shown too.
+    let configs: [(usize, bool, &str); 3] = [
+        (1, false, "1 thread"),
+        (2, false, "2 threads"),
+        (1, true, "1 thread, orientations integrated too"),
+    ];
+    let mut samples: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
+    for _ in 0..REPEATS {
+        for (k, &(threads, orientation, _)) in configs.iter().enumerate() {
+            let mut sys = settled.clone();
+            sys.set_integrate_orientation(orientation);
+            samples[k].push(bench_cases::sphere_steps_per_second(
+                &mut sys,
+                TIMED_STEPS,
+                threads,
+            )?);
+        }
     }
-    println!("  rodflow 2-thread speed-up: {:.2}×", rates[1] / rates[0]);
+    let mut rates = Vec::new();
+    for (k, &(_, _, label)) in configs.iter().enumerate() {
+        let (med, lo, hi) = median_range(&mut samples[k]);
+        println!(
+            "  rodflow settled bed, {label}: {med:.4e} sphere-steps/s ({:.1} ns per sphere-step; range {:.1}–{:.1} ns over {REPEATS} runs)",
+            1e9 / med,
+            1e9 / hi,
+            1e9 / lo
+        );
+        rates.push(med);
+    }
+    let with_q = rates[2];
+    println!(
+        "  rodflow 2-thread speed-up: {:.2}× (medians)",
+        rates[1] / rates[0]
+    );
     if anchors::on_path("liggghts") {
         match anchors::run_liggghts(root, n) {
             Ok(t) => {
@@ -47,8 +87,9 @@ fn dem(root: &Path) -> anyhow::Result<()> {
                     t.seconds
                 );
                 println!(
-                    "  ratio rodflow(1 thread) / LIGGGHTS(1 process): {:.2}×",
-                    rates[0] / t.rate()
+                    "  ratio rodflow(1 thread) / LIGGGHTS(1 process): {:.2}× (with orientations: {:.2}×)",
+                    rates[0] / t.rate(),
+                    with_q / t.rate()
                 );
             }
             Err(e) => println!("  LIGGGHTS run failed: {e:#}"),

@@ -146,8 +146,16 @@ pub fn random_insertion(n: usize, r: f64, lo: DVec3, hi: DVec3, seed: u64) -> Ve
 }
 
 /// The deck at insertion: `n` spheres at random in `[0.002, 0.098]² × [0.002, 0.198]`, all
-/// moving at −0.5 m/s along z (settle.in, seeds of our own).
+/// moving at −0.5 m/s along z (settle.in, seeds of our own). Orientations are not integrated,
+/// as in settle.in (`fix nve/sphere`); [`deck_system_with_orientation`] keeps them.
 pub fn deck_system(n: usize) -> Result<DemSystem, DemError> {
+    let mut sys = deck_system_with_orientation(n)?;
+    sys.set_integrate_orientation(false);
+    Ok(sys)
+}
+
+/// [`deck_system`] with the orientation quaternions integrated (rodflow's default).
+pub fn deck_system_with_orientation(n: usize) -> Result<DemSystem, DemError> {
     let centres = random_insertion(
         n,
         DECK_RADIUS,

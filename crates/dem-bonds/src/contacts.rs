@@ -663,6 +663,21 @@ impl MainTask<'_> {
     /// `sum_t[s − s0]` (formed from zero in the order of the module docs) and returns the
     /// block's statistics (its boundary layer's included).
     pub(crate) fn run(self, sum_f: &mut [DVec3], sum_t: &mut [DVec3]) -> ContactStats {
+        self.run_with(sum_f, sum_t, |_, _, _| {})
+    }
+
+    /// As [`MainTask::run`], calling `done(offset, f, t)` as soon as the sums of a run of the
+    /// block's slots are final (`f[i]`, `t[i]` of slot `s0 + offset + i`), so the caller can
+    /// finish those spheres while their data is still in cache. Every slot is reported once.
+    pub(crate) fn run_with<D>(
+        mut self,
+        sum_f: &mut [DVec3],
+        sum_t: &mut [DVec3],
+        mut done: D,
+    ) -> ContactStats
+    where
+        D: FnMut(usize, &[DVec3], &[DVec3]),
+    {
         let (s0, pre, layer, s1) = (self.s0, self.pre, self.layer, self.s1);
         let n = s1 - s0;
         let (sum_f, sum_t) = (&mut sum_f[..n], &mut sum_t[..n]);
@@ -679,51 +694,77 @@ impl MainTask<'_> {
             }
         }
         let mut stats = self.edge_stats;
-        let sd = self.ctx.sphere_data();
+        // A slot's sum is final once its own group is applied (every reaction on it comes
+        // from a lower slot) and its walls are added.
+        let mut finish = |task: &mut Self, a: usize, b: usize, f: &mut [DVec3], t: &mut [DVec3]| {
+            task.walls_range(a, b, f, t, &mut stats);
+            if a < b {
+                done(a - s0, &f[a - s0..b - s0], &t[a - s0..b - s0]);
+            }
+        };
         apply_pairs(&self.head.act, &self.head.out, s0, s1, sum_f, sum_t);
+        finish(&mut self, s0, pre, sum_f, sum_t);
+        let ctx = self.ctx;
+        let sd = ctx.sphere_data();
         let p_base = self.nl.pair_start()[pre] as usize;
         let mut c0 = pre;
+        let mut chunk_stats = ContactStats::default();
         while c0 < layer {
             let c1 = (c0 + CHUNK_SLOTS).min(layer);
             self.buf
-                .collect(self.ctx.xr, self.nl, c0, c1, p_base, self.shear);
+                .collect(ctx.xr, self.nl, c0, c1, p_base, self.shear);
             let ratio = kernel::pair_batch(
                 &sd,
-                &self.ctx.pair_const[p_base..],
-                self.ctx.dt,
+                &ctx.pair_const[p_base..],
+                ctx.dt,
                 &self.buf.act,
                 self.shear,
                 &mut self.buf.out,
             );
-            stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
-            stats.pair_contacts += self.buf.act.len();
+            chunk_stats.max_overlap_ratio = chunk_stats.max_overlap_ratio.max(ratio);
+            chunk_stats.pair_contacts += self.buf.act.len();
             apply_pairs(&self.buf.act, &self.buf.out, s0, s1, sum_f, sum_t);
+            finish(&mut self, c0, c1, sum_f, sum_t);
             c0 = c1;
         }
         apply_pairs(&self.edge.act, &self.edge.out, s0, s1, sum_f, sum_t);
-        if !self.ctx.walls.is_empty() {
-            let ws = self.nl.wall_start();
-            let wc = self.nl.wall_candidates();
-            let c_base = ws[s0] as usize;
-            for s in s0..s1 {
-                let (c0, c1) = (ws[s] as usize, ws[s + 1] as usize);
-                if c0 == c1 {
-                    continue;
-                }
-                let (mut f, mut t) = (sum_f[s - s0], sum_t[s - s0]);
-                self.ctx.walls_of(
-                    s,
-                    &wc[c0..c1],
-                    &mut self.wall_hist[c0 - c_base..c1 - c_base],
-                    &mut f,
-                    &mut t,
-                    &mut stats,
-                );
-                sum_f[s - s0] = f;
-                sum_t[s - s0] = t;
-            }
+        finish(&mut self, layer, s1, sum_f, sum_t);
+        stats.merge(chunk_stats)
+    }
+
+    /// Adds the wall forces of slots `a..b` to their sums (`sum_f[s − s0]`).
+    fn walls_range(
+        &mut self,
+        a: usize,
+        b: usize,
+        sum_f: &mut [DVec3],
+        sum_t: &mut [DVec3],
+        stats: &mut ContactStats,
+    ) {
+        if self.ctx.walls.is_empty() {
+            return;
         }
-        stats
+        let s0 = self.s0;
+        let ws = self.nl.wall_start();
+        let wc = self.nl.wall_candidates();
+        let c_base = ws[s0] as usize;
+        for s in a..b {
+            let (c0, c1) = (ws[s] as usize, ws[s + 1] as usize);
+            if c0 == c1 {
+                continue;
+            }
+            let (mut f, mut t) = (sum_f[s - s0], sum_t[s - s0]);
+            self.ctx.walls_of(
+                s,
+                &wc[c0..c1],
+                &mut self.wall_hist[c0 - c_base..c1 - c_base],
+                &mut f,
+                &mut t,
+                stats,
+            );
+            sum_f[s - s0] = f;
+            sum_t[s - s0] = t;
+        }
     }
 }
 

@@ -420,9 +420,7 @@ impl NeighborList {
         }
         // Internal axes by ascending cell count (ties by physical axis: deterministic).
         let mut axes = [0usize, 1, 2];
-        if std::env::var("RODFLOW_NOAXES").is_err() {
-            axes.sort_by(|&a, &b| d[a].total_cmp(&d[b]).then(a.cmp(&b)));
-        }
+        axes.sort_by(|&a, &b| d[a].total_cmp(&d[b]).then(a.cmp(&b)));
         let grid = Grid {
             origin: lo,
             inv_h: 1.0 / h,

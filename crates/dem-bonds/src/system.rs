@@ -538,6 +538,8 @@ pub struct DemSystem {
     last_contacts: Option<ContactStats>,
     report: TimeStepReport,
     max_speed: f64,
+    /// Whether the step integrates the orientation quaternions.
+    orientation: bool,
     breakable: bool,
     intact_cache: usize,
     time: f64,
@@ -625,6 +627,7 @@ impl DemSystem {
             last_contacts: None,
             report,
             max_speed,
+            orientation: true,
             breakable,
             intact_cache: intact,
             time: 0.0,
@@ -742,6 +745,20 @@ impl DemSystem {
         self.spheres.external_torque.copy_from_slice(torque);
         self.assemble_totals();
         Ok(())
+    }
+
+    /// Turns the integration of the orientation quaternions on (the default) or off. They are
+    /// outputs only: no force depends on them, so trajectories are bitwise the same either way
+    /// and only [`Spheres::orientation`] stops changing. Off matches LIGGGHTS' `fix nve/sphere`,
+    /// which integrates x, v and ω but no orientation (the benchmark deck uses it so).
+    pub fn set_integrate_orientation(&mut self, on: bool) {
+        self.orientation = on;
+    }
+
+    /// Whether the orientation quaternions are integrated
+    /// ([`DemSystem::set_integrate_orientation`]).
+    pub fn integrates_orientation(&self) -> bool {
+        self.orientation
     }
 
     /// Holds or releases the degrees of freedom of sphere `id` (held ones keep their current
@@ -1001,6 +1018,7 @@ impl DemSystem {
         {
             items.push((bounds[b], v, w, x, q, pack));
         }
+        let orient = self.orientation;
         let moved = par::run_blocks(items, |(k0, v, w, x, q, mut pack)| {
             let n = v.len();
             let (w, x, q) = (&mut w[..n], &mut x[..n], &mut q[..n]);
@@ -1019,7 +1037,7 @@ impl DemSystem {
                     w[i] += torque[i] * hw;
                 }
                 x[i] += v[i] * dt;
-                if w[i] != DVec3::ZERO {
+                if orient && w[i] != DVec3::ZERO {
                     q[i] = (rotation(w[i] * dt) * q[i]).normalize();
                 }
                 if let Some(p) = pack.as_mut() {
@@ -1140,54 +1158,69 @@ impl DemSystem {
         }
         let results = par::run_blocks(items, |(k0, bf, bt, cf, ct, f, t, v, w, main)| {
             let n = f.len();
-            let stats = main.map(|m| m.run(cf, ct));
-            let (bf, bt, cf, ct) = (&mut bf[..n], &mut bt[..n], &cf[..n], &ct[..n]);
-            let (t, v, w) = (&mut t[..n], &mut v[..n], &mut w[..n]);
+            let (bf, bt, t, v, w) = (
+                &mut bf[..n],
+                &mut bt[..n],
+                &mut t[..n],
+                &mut v[..n],
+                &mut w[..n],
+            );
             let r = k0..k0 + n;
             let (ef, et, weight) = (&ef[r.clone()], &et[r.clone()], &weight[r.clone()]);
             let (kicks, fixity) = (&kicks[r.clone()], &fixity[r.clone()]);
             let (pos, rad) = (&pos[r.clone()], &rad[r]);
             let mut bad = false;
-            for i in 0..n {
-                // Without bonds the bond sums are +0 (never written): the same sums bitwise.
-                let (b_f, b_t) = if has_bonds {
-                    let (mut ff, mut tt) = (DVec3::ZERO, DVec3::ZERO);
-                    for &(bi, is_a) in inc.of(k0 + i) {
-                        let l = &bonds[bi].loads;
-                        if is_a {
-                            ff += l.force_a;
-                            tt += l.torque_a;
-                        } else {
-                            ff -= l.force_a;
-                            tt += l.torque_b;
+            // Spheres i0.. of the block whose contact sums `cf`, `ct` are final.
+            let mut finish = |i0: usize, cf: &[DVec3], ct: &[DVec3]| {
+                for (j, (&c_f, &c_t)) in cf.iter().zip(ct).enumerate() {
+                    let i = i0 + j;
+                    // Without bonds the bond sums are +0 (never written): the same sums bitwise.
+                    let (b_f, b_t) = if has_bonds {
+                        let (mut ff, mut tt) = (DVec3::ZERO, DVec3::ZERO);
+                        for &(bi, is_a) in inc.of(k0 + i) {
+                            let l = &bonds[bi].loads;
+                            if is_a {
+                                ff += l.force_a;
+                                tt += l.torque_a;
+                            } else {
+                                ff -= l.force_a;
+                                tt += l.torque_b;
+                            }
                         }
+                        bf[i] = ff;
+                        bt[i] = tt;
+                        (ff, tt)
+                    } else {
+                        (DVec3::ZERO, DVec3::ZERO)
+                    };
+                    let fi = (b_f + c_f) + ef[i] + weight[i];
+                    let ti = (b_t + c_t) + et[i];
+                    f[i] = fi;
+                    t[i] = ti;
+                    if kick {
+                        let fx = fixity[i];
+                        let [hv, hw] = kicks[i];
+                        if !fx.translation {
+                            v[i] += fi * hv;
+                        }
+                        if !fx.rotation {
+                            w[i] += ti * hw;
+                        }
+                        let (x, r) = (pos[i], rad[i]);
+                        bad |= !((v[i].length_squared() <= v2max)
+                            & (w[i].length_squared() * (r * r) <= v2max)
+                            & x.cmpge(lo).all()
+                            & x.cmple(hi).all());
                     }
-                    bf[i] = ff;
-                    bt[i] = tt;
-                    (ff, tt)
-                } else {
-                    (DVec3::ZERO, DVec3::ZERO)
-                };
-                let fi = (b_f + cf[i]) + ef[i] + weight[i];
-                let ti = (b_t + ct[i]) + et[i];
-                f[i] = fi;
-                t[i] = ti;
-                if kick {
-                    let fx = fixity[i];
-                    let [hv, hw] = kicks[i];
-                    if !fx.translation {
-                        v[i] += fi * hv;
-                    }
-                    if !fx.rotation {
-                        w[i] += ti * hw;
-                    }
-                    let (x, r) = (pos[i], rad[i]);
-                    bad |= !((v[i].length_squared() <= v2max)
-                        & (w[i].length_squared() * (r * r) <= v2max)
-                        & x.cmpge(lo).all()
-                        & x.cmple(hi).all());
                 }
-            }
+            };
+            let stats = match main {
+                Some(m) => Some(m.run_with(cf, ct, &mut finish)),
+                None => {
+                    finish(0, &cf[..n], &ct[..n]);
+                    None
+                }
+            };
             (bad, stats)
         });
         let mut bad = false;
