@@ -1,6 +1,7 @@
 //! The contact model's batched pair kernel equals contact-hertz's scalar law
 //! (`ContactKinematics::sphere_sphere` + `contact_force`) for every contact, up to the sign of
-//! zero, across lanes of mixed materials, sliding and sticking contacts, CDT on/off and β = 0.
+//! zero, across lanes of mixed materials and models of one material, sliding and sticking
+//! contacts, CDT on/off and β = 0.
 
 mod contacts_common;
 
@@ -78,8 +79,20 @@ proptest! {
     fn kernel_matches_contact_force_bitwise(
         cases in prop::collection::vec(pair_case(), 1..40),
         dt in 1e-7f64..1e-4,
+        single in prop::option::of(0usize..3),
     ) {
-        let mats = vec![deck_material(), second_material(), elastic_material()];
+        // `single`: a model of one material (the kernel's broadcast-coefficient path).
+        let all = vec![deck_material(), second_material(), elastic_material()];
+        let mats = match single {
+            Some(k) => vec![all[k]],
+            None => all,
+        };
+        let mut cases = cases;
+        if single.is_some() {
+            for c in &mut cases {
+                c.mats = (0, 0);
+            }
+        }
         let mut s = Spheres::default();
         let mut records = Vec::new();
         for (k, c) in cases.iter().enumerate() {

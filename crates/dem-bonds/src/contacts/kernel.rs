@@ -270,6 +270,26 @@ pub(crate) fn pair_batch(
     shear: &mut [DVec3],
     out: &mut [PairOut],
 ) -> f64 {
+    // One material: every contact has the same coefficients, broadcast instead of gathered
+    // per lane through the rows' material indices (same values, so the same results).
+    if s.n_mat == 1 && s.coef.len() == 1 {
+        batch::<true>(s, pc, dt, act, shear, out)
+    } else {
+        batch::<false>(s, pc, dt, act, shear, out)
+    }
+}
+
+/// [`pair_batch`] with the coefficients `s.coef[0]` for every contact (`UNIFORM`) or gathered
+/// per lane.
+#[inline(always)]
+fn batch<const UNIFORM: bool>(
+    s: &SphereData<'_>,
+    pc: &[PairConst],
+    dt: f64,
+    act: &[Active],
+    shear: &mut [DVec3],
+    out: &mut [PairOut],
+) -> f64 {
     let count = act.len();
     debug_assert!(out.len() >= count);
     let mut max_ratio = F::splat(0.0);
@@ -281,26 +301,27 @@ pub(crate) fn pair_batch(
         let ia: [usize; LANES] = e.map(|e| e.s as usize);
         let ib: [usize; LANES] = e.map(|e| e.t as usize);
         let hk: [usize; LANES] = e.map(|e| e.h as usize);
-        let coefs: [&PairCoefficients; LANES] =
-            from_fn(|l| &s.coef[s.rows[ia[l]].mat as usize * s.n_mat + s.rows[ib[l]].mat as usize]);
-        let cf = |f: fn(&PairCoefficients) -> f64| F(from_fn(|l| f(coefs[l])));
-        let (e_star, g_star, beta) = (cf(|c| c.e_star), cf(|c| c.g_star), cf(|c| c.beta));
-        let damp_t = cf(|c| c.tangential_damping_factor());
-        let (friction, rolling) = (cf(|c| c.friction), cf(|c| c.rolling_friction));
+        let coefs: [&PairCoefficients; LANES] = if UNIFORM {
+            [&s.coef[0]; LANES]
+        } else {
+            from_fn(|l| &s.coef[s.rows[ia[l]].mat as usize * s.n_mat + s.rows[ib[l]].mat as usize])
+        };
+        let cf = |f: fn(&PairCoefficients) -> f64| {
+            if UNIFORM {
+                F::splat(f(coefs[0]))
+            } else {
+                F(from_fn(|l| f(coefs[l])))
+            }
+        };
         let ri: [&Row; LANES] = ia.map(|k| &s.rows[k]);
         let rj: [&Row; LANES] = ib.map(|k| &s.rows[k]);
-        let r_i = F(ri.map(|q| q.r));
-        let r_j = F(rj.map(|q| q.r));
-        let x_i = V::from_vecs(&ri.map(|q| q.x));
-        let x_j = V::from_vecs(&rj.map(|q| q.x));
-        let v_i = V::from_vecs(&ri.map(|q| q.v));
-        let v_j = V::from_vecs(&rj.map(|q| q.v));
-        let w_i = V::from_vecs(&ri.map(|q| q.w));
-        let w_j = V::from_vecs(&rj.map(|q| q.w));
-        let hist = V::from_vecs(&e.map(|e| e.hist));
+        // Inputs are gathered where they are first used (shorter live ranges, fewer spills of
+        // the 16 xmm registers); the operations and their order are those of the scalar law.
 
         // ContactKinematics::sphere_sphere.
-        let d = x_i.sub(x_j);
+        let r_i = F(ri.map(|q| q.r));
+        let r_j = F(rj.map(|q| q.r));
+        let d = V::from_vecs(&ri.map(|q| q.x)).sub(V::from_vecs(&rj.map(|q| q.x)));
         let rsum = r_i + r_j;
         let dist2 = d.dot(d);
         let dist = dist2.sqrt();
@@ -308,9 +329,6 @@ pub(crate) fn pair_batch(
         let n = d.scale(F::splat(1.0) / dist);
         let consts: [&PairConst; LANES] = hk.map(|h| &pc[h]);
         let r_eff = F(consts.map(|c| c.r_eff));
-        let m_eff = F(consts.map(|c| c.m_eff));
-        let inv_r_min = F(consts.map(|c| c.inv_r_min));
-        let v_rel = v_i.sub(v_j);
         let half = F::splat(0.5);
         let lever_i = r_i - half * overlap;
         let lever_j = r_j - half * overlap;
@@ -319,24 +337,29 @@ pub(crate) fn pair_batch(
         let zero = F::splat(0.0);
         let delta = overlap;
         let sqrtval = (r_eff * delta).sqrt();
-        let sn = F::splat(2.0) * e_star * sqrtval;
-        let st = F::splat(8.0) * g_star * sqrtval;
+        let sn = F::splat(2.0) * cf(|c| c.e_star) * sqrtval;
+        let st = F::splat(8.0) * cf(|c| c.g_star) * sqrtval;
         let kn = F::splat(2.0 / 3.0) * sn;
         let kt = st;
         // contact_force uses γ = 0 for β = 0; here c = −2√(5/6)·0 = −0 gives γ = −0, which
         // changes at most the sign of a zero result (F_n = k_n δ − γ v_n with k_n δ > 0).
-        let c = F::splat(-2.0 * SQRT_FIVE_SIXTHS) * beta;
-        let gamman = c * (sn * m_eff).sqrt();
-        let gammat = gamman * damp_t;
+        let c = F::splat(-2.0 * SQRT_FIVE_SIXTHS) * cf(|c| c.beta);
+        let gamman = c * (sn * F(consts.map(|c| c.m_eff))).sqrt();
+        let gammat = gamman * cf(|c| c.tangential_damping_factor());
+        let v_rel = V::from_vecs(&ri.map(|q| q.v)).sub(V::from_vecs(&rj.map(|q| q.v)));
         let vn = v_rel.dot(n);
         let fn_elastic = kn * delta;
         let fn_total = fn_elastic - gamman * vn;
         let vt = v_rel.sub(n.scale(vn));
+        let w_i = V::from_vecs(&ri.map(|q| q.w));
+        let w_j = V::from_vecs(&rj.map(|q| q.w));
+        let wr = w_i.sub(w_j);
         let vtr = vt.sub(w_i.scale(lever_i).add(w_j.scale(lever_j)).cross(n));
+        let hist = V::from_vecs(&e.map(|e| e.hist));
         let mut sh = hist.add(vtr.scale(F::splat(dt)));
         sh = sh.sub(n.scale(sh.dot(n)));
         let ft0 = sh.scale(-kt);
-        let ft_friction = friction * fn_total.abs();
+        let ft_friction = cf(|c| c.friction) * fn_total.abs();
         let shr2 = sh.dot(sh);
         // Sliding implies |shear|² > 0 (k_t²|s|² > (μF_n)² ≥ 0), so contact_force's
         // `shr2 == 0` sub-case never applies to a sliding lane.
@@ -354,8 +377,8 @@ pub(crate) fn pair_batch(
         let tor = n.cross(ft);
         let mut torque_i = tor.scale(-lever_i);
         let mut torque_j = tor.scale(-lever_j);
-        let wr = w_i.sub(w_j);
         let wr2 = wr.dot(wr);
+        let rolling = cf(|c| c.rolling_friction);
         let rolls = rolling.gt(zero).and(wr2.gt(zero));
         if rolls.any() {
             let mut mr = wr.scale(rolling * fn_elastic * r_eff / wr2.sqrt());
@@ -369,7 +392,7 @@ pub(crate) fn pair_batch(
             }
         }
         let mut force = n.scale(fn_total).add(ft);
-        let mut ratio = delta * inv_r_min;
+        let mut ratio = delta * F(consts.map(|c| c.inv_r_min));
 
         // δ ≤ 0 (possible only through rounding): contact_force's zero force, cleared history.
         let valid = overlap.gt(zero); // false for δ ≤ 0 and NaN
