@@ -15,7 +15,7 @@
 //! executable: the decks and dumps in `tests/data/liggghts/` (an oblique sphere–wall impact with
 //! spin, an oblique collision of two unlike spheres with spin, a sphere rolling and slipping on a
 //! floor under gravity, all with CDT) are reproduced by [`validation::MiniDem`] with this crate's
-//! laws to round-off (max |Δω| ≈ 1e-13 rad/s over 4000 steps; test `liggghts_trajectories`).
+//! laws to round-off (max |Δω| ≈ 5e-14 rad/s over 4000 steps; test `liggghts_trajectories`).
 //!
 //! With overlap δ, `s = √(R* δ)` (the one square root of the normal law):
 //!

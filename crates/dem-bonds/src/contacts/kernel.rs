@@ -14,7 +14,7 @@
 //!
 //! [`LANES`] = 4 also with plain SSE2 (two xmm registers per lane array): the law is a chain
 //! of dependent square roots and divisions (|d|, √(R*δ), √(S_n m*), 1/|ω_rel|), and two
-//! independent register halves keep the divider busy while one half waits (≈ 9 % of the whole
+//! independent register halves keep the divider busy while one half waits (≈ 8 % of the whole
 //! contact step on the settled 8000-sphere deck against 2 lanes; 8 lanes spill and lose).
 
 use contact_hertz::PairCoefficients;
