@@ -79,7 +79,21 @@ fn dem(root: &Path) -> anyhow::Result<()> {
         rates[1] / rates[0]
     );
     if anchors::on_path("liggghts") {
-        match anchors::run_liggghts(root, n) {
+        // LIGGGHTS is timed REPEATS times too; the run with the median rate is reported.
+        let runs: anyhow::Result<Vec<anchors::LiggghtsTiming>> = (0..REPEATS)
+            .map(|_| anchors::run_liggghts(root, n))
+            .collect();
+        let median = runs.map(|mut v| {
+            v.sort_by(|a, b| a.rate().total_cmp(&b.rate()));
+            let (lo, hi) = (v[0].rate(), v[v.len() - 1].rate());
+            println!(
+                "  LIGGGHTS 3.8 over {REPEATS} runs: {:.1}–{:.1} ns per sphere-step",
+                1e9 / hi,
+                1e9 / lo
+            );
+            v.swap_remove(v.len() / 2)
+        });
+        match median {
             Ok(t) => {
                 println!(
                     "  LIGGGHTS 3.8 settled phase (steps 15000–20000), 1 process: {:.4e} sphere-steps/s ({:.2} s CPU)",

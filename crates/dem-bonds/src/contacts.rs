@@ -1316,8 +1316,27 @@ impl ContactModel {
                 .ok()
                 .map(|p| map[p].1)
         };
+        // Fast path: the old list's slots are the storage indices (the caller adopted the slot
+        // order) and the sphere set is unchanged, so each old pair is (storage a, storage b)
+        // with a < b and its history can be moved straight onto the new list by slot lookup.
+        let fast = pending.is_none()
+            && same_storage
+            && self.identity_order
+            && self.neighbor.len() == n
+            && self.shear.len() == self.neighbor.pair_count();
+        let old_csr = fast.then(|| {
+            (
+                self.neighbor.pair_start().to_vec(),
+                self.neighbor.pair_second_slot().to_vec(),
+                std::mem::take(&mut self.shear),
+            )
+        });
         if pending.is_none() {
-            let old_pairs = self.neighbor.pairs();
+            let old_pairs = if fast {
+                Vec::new()
+            } else {
+                self.neighbor.pairs()
+            };
             let remap: Option<Vec<(SphereId, u32)>> =
                 (!same_storage).then(|| index_of(&spheres.id));
             let map_old = |k: u32| -> Option<u32> {
@@ -1400,6 +1419,35 @@ impl ContactModel {
         let n_pairs = self.neighbor.pair_count();
         self.shear.clear();
         self.shear.resize(n_pairs, DVec3::ZERO);
+        if let Some((old_ps, old_pj, old_shear)) = old_csr {
+            // Each non-zero old history onto the new pair of the same two spheres, with the
+            // sign flipped when the new list orders them the other way round.
+            let slot_of = self.neighbor.slot_of();
+            let ps = self.neighbor.pair_start();
+            let pj = self.neighbor.pair_second_slot();
+            for a in 0..old_ps.len().saturating_sub(1) {
+                for p in old_ps[a] as usize..old_ps[a + 1] as usize {
+                    let sh = old_shear[p];
+                    if !sh.to_array().iter().any(|c| c.to_bits() != 0) {
+                        continue;
+                    }
+                    let b = old_pj[p] as usize;
+                    let (sa, sb) = (slot_of[a], slot_of[b]);
+                    let (first, second, sign) = if sa < sb {
+                        (sa, sb, 1.0)
+                    } else {
+                        (sb, sa, -1.0)
+                    };
+                    let f = first as usize;
+                    for q in ps[f] as usize..ps[f + 1] as usize {
+                        if pj[q] == second {
+                            self.shear[q] = sh * sign;
+                            break;
+                        }
+                    }
+                }
+            }
+        }
         if !carry.is_empty() {
             let mut start = vec![0u32; n + 1];
             for &(a, _, _) in &carry {
