@@ -40,8 +40,9 @@
 //! to the caller's value. The pair pass scatters directly: a pair's second member always sits at
 //! a later slot, so all its reactions arrive before its own sum is added.
 //!
-//! With several rayon threads the slots are cut into one block per thread (about equal
-//! predicted work: candidate pairs, spheres and candidate walls). A block's *boundary layer* is
+//! With several rayon threads the slots are cut into one block per thread, of about equal
+//! predicted work (candidate pairs, spheres and candidate walls, scaled at each list rebuild by
+//! the cost per unit of work measured on each block since the last one). A block's *boundary layer* is
 //! its tail of first members that have a pair reaching a later block (one cell layer along the
 //! axis with the most cells). The pass then runs in two phases:
 //!
@@ -227,30 +228,38 @@ struct Plan {
 
 impl Plan {
     /// Blocks of about equal work (candidate pairs, spheres and candidate walls) over the list.
-    fn new(nl: &NeighborList, blocks: usize) -> Plan {
+    ///
+    /// `factor` holds measured relative costs per unit of work of earlier blocks, as (first
+    /// slot, end slot, factor ≈ 1): the split then equalises the predicted times (where the
+    /// blocks end changes only the speed, never a result).
+    fn new(nl: &NeighborList, blocks: usize, factor: &[(usize, usize, f64)]) -> Plan {
         let ps = nl.pair_start();
         let pj = nl.pair_second_slot();
         let n = ps.len().saturating_sub(1);
         let blocks = blocks.clamp(1, n.max(1));
-        // Work model: a candidate pair 1, a sphere 2, a candidate wall 8 (measured costs on the
-        // settled deck, rounded).
         let ws = nl.wall_start();
-        let work = |s: usize| ps[s] as usize + 2 * s + 8 * ws[s] as usize;
-        let total = work(n);
+        // Predicted cost up to each slot: the work model (block_work) scaled by the factor of
+        // the earlier block that covered the slot.
+        let mut cost = Vec::with_capacity(n + 1);
+        cost.push(0.0f64);
+        let mut f = factor.iter().peekable();
+        for s in 0..n {
+            while f.peek().is_some_and(|r| r.1 <= s) {
+                f.next();
+            }
+            let c = match f.peek() {
+                Some(&&(a, _, c)) if a <= s && c.is_finite() && c > 0.0 => c,
+                _ => 1.0,
+            };
+            cost.push(cost[s] + c * block_work(ps, ws, s, s + 1));
+        }
+        let total = cost[n];
         let mut slot = Vec::with_capacity(blocks + 1);
         slot.push(0usize);
         for b in 1..blocks {
-            let target = total * b / blocks;
-            let (mut lo, mut hi) = (0usize, n);
-            while lo < hi {
-                let mid = (lo + hi) / 2;
-                if work(mid) < target {
-                    lo = mid + 1;
-                } else {
-                    hi = mid;
-                }
-            }
-            slot.push(lo.max(*slot.last().unwrap_or(&0)));
+            let target = total * b as f64 / blocks as f64;
+            let at = cost.partition_point(|&c| c < target).min(n);
+            slot.push(at.max(*slot.last().unwrap_or(&0)));
         }
         slot.push(n);
         let layer: Vec<usize> = slot
@@ -308,6 +317,12 @@ impl Plan {
         v.push(ps[*self.slot.last().unwrap_or(&0)] as usize);
         v
     }
+}
+
+/// Work model of slots `s0..s1`: a candidate pair 1, a sphere 2, a candidate wall 8 (measured
+/// costs on the settled deck, rounded).
+fn block_work(ps: &[u32], ws: &[u32], s0: usize, s1: usize) -> f64 {
+    ((ps[s1] - ps[s0]) as usize + 2 * (s1 - s0) + 8 * (ws[s1] - ws[s0]) as usize) as f64
 }
 
 /// Slots per chunk of the pair pass (the chunk's active contacts stay in L1/L2).
@@ -439,6 +454,7 @@ pub struct ContactModel {
     edge_buf: Vec<ActiveBuf>,
     head_buf: Vec<ActiveBuf>,
     edge_stats: Vec<ContactStats>,
+    block_time: Vec<f64>,
     identity_order: bool,
     built_ids: Vec<SphereId>,
     pending: Option<ContactState>,
@@ -911,6 +927,7 @@ impl ContactModel {
             edge_buf: Vec::new(),
             head_buf: Vec::new(),
             edge_stats: Vec::new(),
+            block_time: Vec::new(),
             identity_order: false,
             built_ids: Vec::new(),
             pending: None,
@@ -1098,13 +1115,50 @@ impl ContactModel {
             || self.plan.blocks() != want
             || self.plan.slot.last().copied() != Some(self.neighbor.len())
         {
-            self.plan = Plan::new(&self.neighbor, want);
+            // Relative cost per unit of work measured on the previous plan's blocks.
+            let mut factor: Vec<(usize, usize, f64)> = Vec::new();
+            if self.plan.blocks() == want && self.block_time.len() == want && want > 1 {
+                let ps = self.neighbor.pair_start();
+                let ws = self.neighbor.wall_start();
+                let n = self.neighbor.len();
+                for (w, &t) in self.plan.slot.windows(2).zip(&self.block_time) {
+                    let (a, b) = (w[0].min(n), w[1].min(n));
+                    let units = block_work(ps, ws, a, b);
+                    if units > 0.0 && t > 0.0 {
+                        factor.push((a, b, t / units));
+                    }
+                }
+                let mean = factor.iter().map(|r| r.2).sum::<f64>() / factor.len().max(1) as f64;
+                if factor.len() == want && mean > 0.0 {
+                    factor.iter_mut().for_each(|r| r.2 /= mean);
+                } else {
+                    factor.clear();
+                }
+            }
+            self.plan = Plan::new(&self.neighbor, want, &factor);
+            self.block_time.clear();
         }
         let b = self.plan.blocks();
         self.chunk_buf.resize_with(b, ActiveBuf::default);
         self.edge_buf.resize_with(b, ActiveBuf::default);
         self.head_buf.resize_with(b, ActiveBuf::default);
         self.edge_stats.resize(b, ContactStats::default());
+    }
+
+    /// Records the measured time (s) of each block of the current plan in one step: the next
+    /// plan (at the next list rebuild) balances the blocks by these costs.
+    pub(crate) fn record_block_times(&mut self, seconds: &[f64]) {
+        let b = self.plan.blocks();
+        if b < 2 || seconds.len() != b || seconds.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
+            return;
+        }
+        if self.block_time.len() != b {
+            self.block_time = seconds.to_vec();
+        } else {
+            for (m, &t) in self.block_time.iter_mut().zip(seconds) {
+                *m = 0.8 * *m + 0.2 * t;
+            }
+        }
     }
 
     /// Slot bounds of the pair-pass blocks (blocks + 1 entries).

@@ -1058,7 +1058,8 @@ impl DemSystem {
         let n = self.spheres.len();
         // Phase 2: bonds (equal blocks of bonds) and the contacts' boundary layers.
         let bond_bounds = par::even_bounds(self.bonds.len(), blocks);
-        {
+        // Seconds of each block's contact work in this step (for the block balance).
+        let mut block_secs: Vec<f64> = {
             let s = &self.spheres;
             let end = |k: usize| BondEnd {
                 position: s.position[k],
@@ -1078,6 +1079,7 @@ impl DemSystem {
                 item.0 = Some(chunk);
             }
             par::run_blocks(items, |(chunk, edge)| {
+                let mut secs = 0.0;
                 for b in chunk.into_iter().flatten() {
                     if b.broken {
                         continue;
@@ -1089,10 +1091,13 @@ impl DemSystem {
                     }
                 }
                 if let Some(e) = edge {
+                    let t0 = std::time::Instant::now();
                     e.run();
+                    secs = t0.elapsed().as_secs_f64();
                 }
-            });
-        }
+                secs
+            })
+        };
         let mut broken_now = 0;
         if self.breakable {
             let before = self.excluded_count();
@@ -1214,6 +1219,7 @@ impl DemSystem {
                     }
                 }
             };
+            let t0 = std::time::Instant::now();
             let stats = match main {
                 Some(m) => Some(m.run_with(cf, ct, &mut finish)),
                 None => {
@@ -1221,17 +1227,23 @@ impl DemSystem {
                     None
                 }
             };
-            (bad, stats)
+            (bad, stats, t0.elapsed().as_secs_f64())
         });
         let mut bad = false;
         let mut stats: Option<ContactStats> = None;
-        for (b, st) in results {
+        block_secs.resize(results.len(), 0.0);
+        for (k, (b, st, secs)) in results.into_iter().enumerate() {
+            block_secs[k] += secs;
             bad |= b;
             if let Some(st) = st {
                 stats = Some(stats.map_or(st, |a| a.merge(st)));
             }
         }
-        if self.contacts.is_some() {
+        if let Some(c) = self.contacts.as_mut() {
+            if !rebuilt {
+                // (Skipped on rebuild steps: phase 2 may have run twice there.)
+                c.record_block_times(&block_secs);
+            }
             let mut st = stats.unwrap_or_default();
             st.rebuilt = rebuilt;
             self.last_contacts = Some(st);
