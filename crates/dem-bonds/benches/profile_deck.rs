@@ -31,6 +31,20 @@ fn main() {
     }
     let steps = env("RODFLOW_STEPS", 2000);
     let threads = env("RODFLOW_THREADS", 1) as usize;
+    if env("RODFLOW_SYSTEM", 0) == 4 {
+        // Bench 2 (1000 rods × 20 spheres after 2000 warm-up steps), 1, 2, 1, 2 threads.
+        let mut warm = bench_cases::rods_system(1000, 20).expect("rods");
+        warm.advance(2000).expect("warm-up");
+        for threads in [1, 2, 1, 2] {
+            let mut sys = warm.clone();
+            let rate = bench_cases::sphere_steps_per_second(&mut sys, steps, threads).expect("run");
+            println!(
+                "rods, {threads} thread(s), {steps} steps: {rate:.3e} sphere-steps/s ({:.1} ns)",
+                1e9 / rate
+            );
+        }
+        return;
+    }
     if env("RODFLOW_SYSTEM", 0) == 3 {
         // The full DemSystem on the settled deck (as `cargo xtask bench dem`): RODFLOW_THREADS
         // (a comma list of thread counts), or 1, 2, 1, 2 threads on clones of one settled state when it is unset.
