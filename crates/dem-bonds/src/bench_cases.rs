@@ -245,8 +245,13 @@ pub fn rods_system(n_rods: usize, per_rod: usize) -> Result<DemSystem, DemError>
     DemSystem::new(config, vec![rods_material()], &rods, &[])
 }
 
+/// Untimed steps run on a copy of the system before timing, so the pool's threads and the
+/// machine's cores are busy before the clock starts (on the 2-vCPU benchmark VM the first timed
+/// 2-thread run of a process was up to 20 % slower than the next ones without it).
+pub const WARMUP_STEPS: u64 = 300;
+
 /// Runs `steps` steps on a rayon pool of `threads` threads and returns sphere-steps per
-/// second (wall clock).
+/// second (wall clock), after [`WARMUP_STEPS`] untimed steps of a copy on the same pool.
 pub fn sphere_steps_per_second(
     sys: &mut DemSystem,
     steps: u64,
@@ -256,6 +261,9 @@ pub fn sphere_steps_per_second(
         .num_threads(threads)
         .build()
         .map_err(|e| BenchError::ThreadPool(e.to_string()))?;
+    let mut warm = sys.clone();
+    pool.install(|| warm.advance(WARMUP_STEPS))?;
+    drop(warm);
     let n = sys.spheres().len() as f64;
     let t0 = Instant::now();
     pool.install(|| sys.advance(steps))?;
