@@ -1056,7 +1056,11 @@ impl DemSystem {
     fn forces(&mut self, dt: f64, blocks: usize, kick: bool, rebuilt: bool) -> (bool, usize) {
         let mut rebuilt = rebuilt;
         let n = self.spheres.len();
-        // Phase 2: bonds (equal blocks of bonds) and the contacts' boundary layers.
+        // Phase 2: bonds (equal blocks of bonds) and the contacts' boundary layers, in one
+        // region unless bonds can break: then the layers wait for the breakage check (a broken
+        // bond rebuilds the list, and a layer evaluated before would advance its histories
+        // twice).
+        let fuse = !self.breakable;
         let bond_bounds = par::even_bounds(self.bonds.len(), blocks);
         // Seconds of each block's contact work in this step (for the block balance).
         let mut block_secs: Vec<f64> = {
@@ -1067,8 +1071,8 @@ impl DemSystem {
                 omega: s.omega[k],
             };
             let mut edges: Vec<Option<EdgeTask<'_>>> = match self.contacts.as_mut() {
-                Some(c) => c.edge_tasks(dt).into_iter().map(Some).collect(),
-                None => Vec::new(),
+                Some(c) if fuse => c.edge_tasks(dt).into_iter().map(Some).collect(),
+                _ => Vec::new(),
             };
             let chunks = par::split_mut(&mut self.bonds, &bond_bounds);
             let parts = chunks.len().max(edges.len());
@@ -1106,12 +1110,16 @@ impl DemSystem {
             if broken_now > 0 {
                 self.update_exclusions();
                 if self.contacts.is_some() {
-                    // The broken pairs may touch now: rebuild, re-sort, redo the layers.
+                    // The broken pairs may touch now: rebuild, re-sort, repack.
                     rebuilt |= self.refresh_contacts(blocks);
-                    if let Some(c) = self.contacts.as_mut() {
-                        par::run_blocks(c.edge_tasks(dt), EdgeTask::run);
-                    }
                 }
+            }
+            if let Some(c) = self.contacts.as_mut() {
+                block_secs = par::run_blocks(c.edge_tasks(dt), |e| {
+                    let t0 = std::time::Instant::now();
+                    e.run();
+                    t0.elapsed().as_secs_f64()
+                });
             }
         }
         // Phase 3, per block of storage (= slot blocks with contacts).
