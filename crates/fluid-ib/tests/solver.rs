@@ -30,77 +30,22 @@ fn bc_from(code: u8, axis: usize) -> (FaceBc, FaceBc) {
     }
 }
 
-proptest! {
-    // A fixed seed: the random cases are the same in every run (a random seed found the
-    // MG-PCG failure of `mg_pcg_disconnected_pockets`, which is open; see there).
-    #![proptest_config(ProptestConfig {
-        cases: 24,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5EED_0F_F1D),
-        .. ProptestConfig::default()
-    })]
+/// Velocity scale (m/s) and cell size (m) of [`projected_block_case`].
+const CASE_U0: f64 = 1e-3;
+const CASE_H: f64 = 1e-6;
 
-    /// After `project`, max |∇·u| < 1e-10 U/h for random fields, box conditions, a random
-    /// solid block from the shared geometry, and both solver families.
-    #[test]
-    fn projection_is_divergence_free(
-        nx in 3usize..10, ny in 3usize..10, nz in 1usize..8,
-        codes in proptest::array::uniform3(0u8..4),
-        block in proptest::array::uniform3(0.2f64..0.8),
-        size in 0.1f64..0.35,
-        seed in any::<u64>(),
-        use_mg in any::<bool>(),
-    ) {
-        let h = 1e-6;
-        let grid = Grid::new(DVec3::ZERO, [nx, ny, nz], h).unwrap();
-        let mut bc = BoundaryConditions::walls();
-        for (a, &cd) in codes.iter().enumerate() {
-            let (lo, hi) = bc_from(cd, a);
-            bc = bc.with(BoxFace::of(a, false), lo).with(BoxFace::of(a, true), hi);
-        }
-        let l = grid.lengths();
-        let centre = DVec3::new(block[0] * l.x, block[1] * l.y, block[2] * l.z);
-        let half = size * l;
-        let solid = Shape::Box { min: centre - half, max: centre + half, free: FreeSide::Outside };
-        let mut num = Numerics::default();
-        let kind = if use_mg { SolverKind::MgPcg } else { SolverKind::Direct };
-        num.solvers.pressure = kind;
-        num.solvers.velocity = kind;
-        num.solvers.pressure_tolerance = 1e-13;
-        num.solvers.coarse_max_unknowns = 16;
-        let mut s = FluidSolver::builder()
-            .grid(grid)
-            .fluid(FluidProperties::new(1000.0, 1e-6))
-            .boundary_conditions(bc)
-            .walls(solid)
-            .numerics(num)
-            .build()
-            .unwrap();
-        let u0 = 1e-3;
-        s.set_velocity(|x| DVec3::new(noise(x, seed, 0), noise(x, seed, 1), noise(x, seed, 2)) * u0);
-        let before = s.max_divergence();
-        s.project().unwrap();
-        let after = s.max_divergence();
-        prop_assert!(before > 1e-3 * u0 / h, "random field should not be divergence-free: {before:e}");
-        prop_assert!(after < 1e-10 * u0 / h, "max |div u| = {after:e} ≥ 1e-10 U/h = {:e}", 1e-10 * u0 / h);
-    }
-}
-
-/// Known defect (open): on this 3×3×2 grid, periodic in x, a solid block leaves fluid pockets
-/// that the multigrid hierarchy (coarse_max_unknowns = 16) does not treat consistently, and
-/// MG-preconditioned CG stalls (relative residual ≈ 8e-6 after 200 iterations, tolerance
-/// 1e-13); the direct solver projects the same case exactly. Found by a random proptest case;
-/// kept as the minimal input it shrank to.
-#[test]
-#[ignore = "known defect: MG-PCG stalls on disconnected fluid pockets of a tiny grid"]
-fn mg_pcg_disconnected_pockets() {
-    let (nx, ny, nz) = (3usize, 3usize, 2usize);
-    let codes = [0u8, 1, 1];
-    let block = [0.4959032341404693, 0.4101010255995665, 0.2];
-    let size = 0.34015211524703465;
-    let seed = 18648251961058876u64;
-    let use_mg = true;
-    let h = 1e-6;
-    let grid = Grid::new(DVec3::ZERO, [nx, ny, nz], h).unwrap();
+/// Projects a random field (`noise`, amplitude [`CASE_U0`]) on a grid of `dims` cells of
+/// [`CASE_H`] with the box conditions `codes` (see `bc_from`) and a solid block at fractional
+/// centre `block` with half size `size` · L; returns max |∇·u| before and after.
+fn projected_block_case(
+    dims: [usize; 3],
+    codes: [u8; 3],
+    block: [f64; 3],
+    size: f64,
+    seed: u64,
+    use_mg: bool,
+) -> fluid_ib::Result<(f64, f64)> {
+    let grid = Grid::new(DVec3::ZERO, dims, CASE_H).unwrap();
     let mut bc = BoundaryConditions::walls();
     for (a, &cd) in codes.iter().enumerate() {
         let (lo, hi) = bc_from(cd, a);
@@ -134,11 +79,65 @@ fn mg_pcg_disconnected_pockets() {
         .numerics(num)
         .build()
         .unwrap();
-    let u0 = 1e-3;
-    s.set_velocity(|x| DVec3::new(noise(x, seed, 0), noise(x, seed, 1), noise(x, seed, 2)) * u0);
-    s.project().unwrap();
-    let after = s.max_divergence();
-    assert!(after < 1e-10 * u0 / h, "{after}");
+    s.set_velocity(|x| {
+        DVec3::new(noise(x, seed, 0), noise(x, seed, 1), noise(x, seed, 2)) * CASE_U0
+    });
+    let before = s.max_divergence();
+    s.project()?;
+    Ok((before, s.max_divergence()))
+}
+
+proptest! {
+    // A fixed seed: the random cases are the same in every run (a random seed found the
+    // MG-PCG failure of `mg_pcg_disconnected_pockets`, which is open; see there).
+    #![proptest_config(ProptestConfig {
+        cases: 24,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5EED_0F_F1D),
+        .. ProptestConfig::default()
+    })]
+
+    /// After `project`, max |∇·u| < 1e-10 U/h for random fields, box conditions, a random
+    /// solid block from the shared geometry, and both solver families.
+    #[test]
+    fn projection_is_divergence_free(
+        nx in 3usize..10, ny in 3usize..10, nz in 1usize..8,
+        codes in proptest::array::uniform3(0u8..4),
+        block in proptest::array::uniform3(0.2f64..0.8),
+        size in 0.1f64..0.35,
+        seed in any::<u64>(),
+        use_mg in any::<bool>(),
+    ) {
+        let (before, after) =
+            projected_block_case([nx, ny, nz], codes, block, size, seed, use_mg).unwrap();
+        let (u0, h) = (CASE_U0, CASE_H);
+        prop_assert!(before > 1e-3 * u0 / h, "random field should not be divergence-free: {before:e}");
+        prop_assert!(after < 1e-10 * u0 / h, "max |div u| = {after:e} ≥ 1e-10 U/h = {:e}", 1e-10 * u0 / h);
+    }
+}
+
+/// Known defect (open): on this 3×3×2 grid, periodic in x, a solid block leaves fluid pockets
+/// that the multigrid hierarchy (coarse_max_unknowns = 16) does not treat consistently, and
+/// MG-preconditioned CG stalls (relative residual ≈ 8e-6 after 200 iterations, tolerance
+/// 1e-13); the direct solver projects the same case exactly. Found by a random proptest case;
+/// kept as the minimal input it shrank to.
+#[test]
+#[ignore = "known defect: MG-PCG stalls on disconnected fluid pockets of a tiny grid"]
+fn mg_pcg_disconnected_pockets() {
+    let (_, after) = projected_block_case(
+        [3, 3, 2],
+        [0, 1, 1],
+        [0.4959032341404693, 0.4101010255995665, 0.2],
+        0.34015211524703465,
+        18648251961058876,
+        true,
+    )
+    .unwrap();
+    let (u0, h) = (CASE_U0, CASE_H);
+    assert!(
+        after < 1e-10 * u0 / h,
+        "max |div u| = {after:e} (reference 0), tolerance 1e-10 U/h = {:e}",
+        1e-10 * u0 / h
+    );
 }
 
 fn channel(solver: SolverKind) -> FluidSolver {
