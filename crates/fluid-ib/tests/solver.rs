@@ -92,7 +92,7 @@ proptest! {
     // MG-PCG failure of `mg_pcg_disconnected_pockets`, which is open; see there).
     #![proptest_config(ProptestConfig {
         cases: 24,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5EED_0F_F1D),
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x0005_EED0_FF1D),
         .. ProptestConfig::default()
     })]
 
