@@ -25,6 +25,24 @@ fn cpu_seconds() -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// Times `steps` steps of `sys` on `threads` threads and prints the rate, wall ns per
+/// sphere-step (timed steps only) and CPU ns per sphere-step (including the warm-up).
+fn timed(label: &str, sys: &mut dem_bonds::DemSystem, steps: u64, threads: usize) {
+    let c0 = cpu_seconds();
+    let rate = bench_cases::sphere_steps_per_second(sys, steps, threads).expect("run");
+    let cpu = cpu_seconds() - c0;
+    let ss = sys.spheres().len() as f64 * (steps + bench_cases::WARMUP_STEPS) as f64;
+    let c = sys.contact_stats().unwrap_or_default();
+    println!(
+        "{label}, {threads} thread(s), {steps} steps: {rate:.3e} sphere-steps/s ({:.1} ns wall, {:.1} ns CPU per sphere-step incl. {} warm-up steps); {} pair, {} wall contacts",
+        1e9 / rate,
+        cpu / ss * 1e9,
+        bench_cases::WARMUP_STEPS,
+        c.pair_contacts,
+        c.wall_contacts,
+    );
+}
+
 fn main() {
     if std::env::args().any(|a| a == "--list" || a == "--test") {
         return;
@@ -37,11 +55,7 @@ fn main() {
         warm.advance(2000).expect("warm-up");
         for threads in [1, 2, 1, 2] {
             let mut sys = warm.clone();
-            let rate = bench_cases::sphere_steps_per_second(&mut sys, steps, threads).expect("run");
-            println!(
-                "rods, {threads} thread(s), {steps} steps: {rate:.3e} sphere-steps/s ({:.1} ns)",
-                1e9 / rate
-            );
+            timed("rods", &mut sys, steps, threads);
         }
         return;
     }
@@ -55,47 +69,15 @@ fn main() {
         };
         for threads in list {
             let mut sys = settled.clone();
-            let (c0, t0) = (cpu_seconds(), std::time::Instant::now());
-            let rate = bench_cases::sphere_steps_per_second(&mut sys, steps, threads).expect("run");
-            let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
-            let ss = sys.spheres().len() as f64 * steps as f64;
-            let c = sys.contact_stats().unwrap_or_default();
-            println!(
-                "DemSystem settled, {threads} thread(s), {steps} steps: {rate:.3e} sphere-steps/s ({:.1} ns wall, {:.1} ns CPU per sphere-step); {} pair, {} wall contacts",
-                wall / ss * 1e9,
-                cpu / ss * 1e9,
-                c.pair_contacts,
-                c.wall_contacts,
-            );
+            timed("DemSystem settled", &mut sys, steps, threads);
         }
         return;
     }
-    if env("RODFLOW_SYSTEM", 0) == 2 {
-        // The full DemSystem from insertion for RODFLOW_STEPS steps (the deck's 20000 settle it).
+    if matches!(env("RODFLOW_SYSTEM", 0), 1 | 2) {
+        // The full DemSystem step on the deck from insertion (falling spheres, few contacts;
+        // the deck's 20000 steps settle it).
         let mut sys = bench_cases::deck_system(bench_cases::DECK_SPHERES).expect("deck");
-        let (c0, t0) = (cpu_seconds(), std::time::Instant::now());
-        let rate = bench_cases::sphere_steps_per_second(&mut sys, steps, threads).expect("run");
-        let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
-        let ss = sys.spheres().len() as f64 * steps as f64;
-        println!(
-            "DemSystem from insertion, {threads} thread(s), {steps} steps: {rate:.3e} sphere-steps/s ({:.1} ns wall, {:.1} ns CPU per sphere-step)",
-            wall / ss * 1e9,
-            cpu / ss * 1e9
-        );
-        return;
-    }
-    if env("RODFLOW_SYSTEM", 0) == 1 {
-        // The full DemSystem step on the deck at insertion (falling spheres, few contacts).
-        let mut sys = bench_cases::deck_system(bench_cases::DECK_SPHERES).expect("deck");
-        let (c0, t0) = (cpu_seconds(), std::time::Instant::now());
-        let rate = bench_cases::sphere_steps_per_second(&mut sys, steps, threads).expect("run");
-        let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
-        let ss = sys.spheres().len() as f64 * steps as f64;
-        println!(
-            "DemSystem at insertion, {threads} thread(s), {steps} steps: {rate:.3e} sphere-steps/s ({:.1} ns wall, {:.1} ns CPU per sphere-step)",
-            wall / ss * 1e9,
-            cpu / ss * 1e9
-        );
+        timed("DemSystem from insertion", &mut sys, steps, threads);
         return;
     }
     if env("RODFLOW_FRESH", 0) == 1 {

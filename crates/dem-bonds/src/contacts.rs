@@ -460,6 +460,23 @@ pub struct ContactModel {
     pending: Option<ContactState>,
 }
 
+/// The [`Ctx`] of a [`ContactModel`] for step `dt`, borrowing only the fields it reads (a macro,
+/// not a method, so the caller can still borrow the other fields mutably).
+macro_rules! ctx_of {
+    ($m:expr, $dt:expr) => {
+        Ctx {
+            rows: &$m.rows,
+            xr: &$m.xr,
+            pair_const: &$m.pair_const,
+            coef: &$m.pair_coef,
+            wall_coef: &$m.wall_coef,
+            n_mat: $m.materials.len(),
+            walls: &$m.walls.walls,
+            dt: $dt,
+        }
+    };
+}
+
 /// Read-only view of everything a contact evaluation needs (sphere data in slot order).
 #[derive(Clone, Copy)]
 struct Ctx<'a> {
@@ -1222,16 +1239,7 @@ impl ContactModel {
     pub(crate) fn edge_tasks(&mut self, dt: f64) -> Vec<EdgeTask<'_>> {
         let pb = self.plan.pair_bounds(&self.neighbor);
         let n_pairs = *pb.last().unwrap_or(&0);
-        let ctx = Ctx {
-            rows: &self.rows,
-            xr: &self.xr,
-            pair_const: &self.pair_const,
-            coef: &self.pair_coef,
-            wall_coef: &self.wall_coef,
-            n_mat: self.materials.len(),
-            walls: &self.walls.walls,
-            dt,
-        };
+        let ctx = ctx_of!(self, dt);
         let nl = &self.neighbor;
         let plan = &self.plan;
         let mut pieces = split_at_bounds(&mut self.shear[..n_pairs], &pb).into_iter();
@@ -1270,16 +1278,7 @@ impl ContactModel {
     pub(crate) fn main_tasks(&mut self, dt: f64) -> Vec<MainTask<'_>> {
         let pb = self.plan.pair_bounds(&self.neighbor);
         let n_pairs = *pb.last().unwrap_or(&0);
-        let ctx = Ctx {
-            rows: &self.rows,
-            xr: &self.xr,
-            pair_const: &self.pair_const,
-            coef: &self.pair_coef,
-            wall_coef: &self.wall_coef,
-            n_mat: self.materials.len(),
-            walls: &self.walls.walls,
-            dt,
-        };
+        let ctx = ctx_of!(self, dt);
         let nl = &self.neighbor;
         let plan = &self.plan;
         let ws = nl.wall_start();

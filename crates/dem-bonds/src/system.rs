@@ -979,11 +979,9 @@ impl DemSystem {
         let blocks = self.blocks_wanted();
         let (bounds, sorted) = self.block_bounds(blocks);
         let moved = self.drift(dt, &bounds, sorted);
-        let rebuilt = self.contacts.is_some() && (!sorted || moved) && {
-            // (A rebuild, or the first step after a reorder: re-sort, repack.)
-            self.refresh_contacts(blocks);
-            true
-        };
+        // A sphere moved past skin/2, or the storage is not in slot order yet (first step after
+        // a reorder or a restored state): rebuild, re-sort, repack.
+        let rebuilt = (!sorted || moved) && self.refresh_contacts(blocks);
         let (bad, broken) = self.forces(dt, blocks, true, rebuilt);
         self.steps += 1;
         self.time += dt;
