@@ -328,20 +328,34 @@ fn block_work(ps: &[u32], ws: &[u32], s0: usize, s1: usize) -> f64 {
 /// Slots per chunk of the pair pass (the chunk's active contacts stay in L1/L2).
 const CHUNK_SLOTS: usize = 256;
 
-/// The touching pairs of a chunk of slots and their kernel outputs (reused scratch).
+/// The touching pairs of a chunk of slots and their kernel outputs (reused scratch: the
+/// vectors only grow, the first `len` entries are the current ones).
 #[derive(Debug, Clone, Default)]
 struct ActiveBuf {
-    /// The touching pairs, in pair order.
+    /// The touching pairs, in pair order (`act[..len]`).
     act: Vec<kernel::Active>,
-    /// Kernel outputs, one per entry of `act`.
+    /// Kernel outputs, one per touching pair (`out[..len]`, when stored).
     out: Vec<kernel::PairOut>,
+    /// Number of touching pairs.
+    len: usize,
 }
 
 impl ActiveBuf {
+    /// The touching pairs.
+    fn active(&self) -> &[kernel::Active] {
+        &self.act[..self.len]
+    }
+
+    /// The touching pairs with their stored outputs.
+    fn pairs(&self) -> impl Iterator<Item = (&kernel::Active, &kernel::PairOut)> {
+        self.act[..self.len].iter().zip(&self.out[..self.len])
+    }
+
     /// Collects the touching pairs of slots `s0..s1` (sphere_sphere's condition
     /// `0 < |x_s − x_t|² < (r_s + r_t)²`) with their histories, and zeroes the histories of all
     /// the slots' pairs (the kernel writes the touching ones back). `p_base` is the index of
-    /// the first pair of `shear`.
+    /// the first pair of `shear`. (Always inlined into [`ChunkPass`].)
+    #[inline(always)]
     fn collect(
         &mut self,
         rows: &[kernel::Sphere4],
@@ -356,7 +370,9 @@ impl ActiveBuf {
         let pj = &nl.pair_second_slot()[q0..q1];
         let shear = &mut shear[q0 - p_base..q1 - p_base];
         let act = &mut self.act;
-        act.resize(q1 - q0, kernel::Active::default());
+        if act.len() < q1 - q0 {
+            act.resize(q1 - q0, kernel::Active::default());
+        }
         let mut w = 0usize;
         for (ds, win) in ps.windows(2).enumerate() {
             let (p0, p1) = (win[0] as usize - q0, win[1] as usize - q0);
@@ -387,8 +403,10 @@ impl ActiveBuf {
         // Non-touching pairs lose their history (LIGGGHTS); touching ones carry theirs in
         // `act` and get the updated one back from the kernel.
         shear.fill(DVec3::ZERO);
-        act.truncate(w);
-        self.out.resize(w, kernel::PairOut::default());
+        self.len = w;
+        if self.out.len() < w {
+            self.out.resize(w, kernel::PairOut::default());
+        }
     }
 }
 
@@ -594,19 +612,70 @@ impl Ctx<'_> {
     }
 }
 
-/// Adds the outputs of the touching pairs `act` / `out` (first members ascending) to the sums
-/// of slots `s0..s1` (`sum_f[s − s0]`): each reaction on a second member inside the range at
+/// One chunk's pair pass: [`ActiveBuf::collect`] of slots `c0..c1`, the batched kernel, and
+/// [`apply_pairs`] into `sums` when given. Run through pulp's runtime dispatch
+/// ([`ChunkPass::run`]), which compiles it once per x86 instruction set (SSE2, AVX2) and picks
+/// the widest the CPU has: with AVX2 a kernel lane array is one register. Rust never fuses a
+/// multiply and an add on its own, so every instruction set gives the same bits.
+struct ChunkPass<'a, 'c> {
+    ctx: &'a Ctx<'c>,
+    nl: &'a NeighborList,
+    c0: usize,
+    c1: usize,
+    /// Index of the first pair of `shear`.
+    p_base: usize,
+    shear: &'a mut [DVec3],
+    buf: &'a mut ActiveBuf,
+    /// First slot and end of the sums `sum_f`, `sum_t` to apply to.
+    sums: Option<(usize, usize, &'a mut [DVec3], &'a mut [DVec3])>,
+}
+
+impl ChunkPass<'_, '_> {
+    /// Runs the pass with the widest SIMD instruction set available; returns the largest
+    /// overlap ratio.
+    fn run(self) -> f64 {
+        pulp::Arch::new().dispatch(self)
+    }
+}
+
+impl pulp::WithSimd for ChunkPass<'_, '_> {
+    type Output = f64;
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> f64 {
+        let ChunkPass {
+            ctx,
+            nl,
+            c0,
+            c1,
+            p_base,
+            shear,
+            buf,
+            sums,
+        } = self;
+        buf.collect(ctx.xr, nl, c0, c1, p_base, shear);
+        let ratio = kernel::pair_batch(
+            &ctx.sphere_data(),
+            &ctx.pair_const[p_base..],
+            ctx.dt,
+            &buf.act[..buf.len],
+            shear,
+            &mut buf.out,
+        );
+        if let Some((s0, s1, sum_f, sum_t)) = sums {
+            apply_pairs(buf, s0, s1, sum_f, sum_t);
+        }
+        ratio
+    }
+}
+
+/// Adds the outputs of the touching pairs of `buf` (first members ascending) to the sums of
+/// slots `s0..s1` (`sum_f[s − s0]`): each reaction on a second member inside the range at
 /// once, each first member's own sum (formed from zero) after its group; reactions on second
 /// members at or past `s1` are left to the later block.
-fn apply_pairs(
-    act: &[kernel::Active],
-    out: &[kernel::PairOut],
-    s0: usize,
-    s1: usize,
-    sum_f: &mut [DVec3],
-    sum_t: &mut [DVec3],
-) {
-    let len = act.len().min(out.len());
+#[inline(always)]
+fn apply_pairs(buf: &ActiveBuf, s0: usize, s1: usize, sum_f: &mut [DVec3], sum_t: &mut [DVec3]) {
+    let (act, out) = (buf.active(), &buf.out[..buf.len]);
+    let len = act.len();
     let mut k = 0;
     while k < len {
         let s = act[k].s as usize;
@@ -650,24 +719,24 @@ impl EdgeTask<'_> {
     /// Evaluates the touching pairs of the head and of the boundary layer (histories
     /// advanced).
     pub(crate) fn run(self) {
-        let sd = self.ctx.sphere_data();
         let ps = self.nl.pair_start();
         let mut stats = ContactStats::default();
         for (s0, s1, shear, buf) in [
             (self.h0, self.h1, self.head_shear, self.head),
             (self.e0, self.e1, self.edge_shear, self.edge),
         ] {
-            let p_base = ps[s0] as usize;
-            buf.collect(self.ctx.xr, self.nl, s0, s1, p_base, shear);
-            let ratio = kernel::pair_batch(
-                &sd,
-                &self.ctx.pair_const[p_base..],
-                self.ctx.dt,
-                &buf.act,
+            let ratio = ChunkPass {
+                ctx: &self.ctx,
+                nl: self.nl,
+                c0: s0,
+                c1: s1,
+                p_base: ps[s0] as usize,
                 shear,
-                &mut buf.out,
-            );
-            stats.pair_contacts += buf.act.len();
+                buf: &mut *buf,
+                sums: None,
+            }
+            .run();
+            stats.pair_contacts += buf.len;
             stats.max_overlap_ratio = stats.max_overlap_ratio.max(ratio);
         }
         *self.stats = stats;
@@ -718,7 +787,7 @@ impl MainTask<'_> {
         sum_t.fill(DVec3::ZERO);
         // Reactions from the boundary layers of earlier blocks come first (lower slots).
         for e in self.earlier {
-            for (a, o) in e.act.iter().zip(&e.out) {
+            for (a, o) in e.pairs() {
                 let t = a.t as usize;
                 if (s0..s1).contains(&t) {
                     sum_f[t - s0] -= o.force;
@@ -735,32 +804,31 @@ impl MainTask<'_> {
                 done(a - s0, &f[a - s0..b - s0], &t[a - s0..b - s0]);
             }
         };
-        apply_pairs(&self.head.act, &self.head.out, s0, s1, sum_f, sum_t);
+        apply_pairs(self.head, s0, s1, sum_f, sum_t);
         finish(&mut self, s0, pre, sum_f, sum_t);
         let ctx = self.ctx;
-        let sd = ctx.sphere_data();
         let p_base = self.nl.pair_start()[pre] as usize;
         let mut c0 = pre;
         let mut chunk_stats = ContactStats::default();
         while c0 < layer {
             let c1 = (c0 + CHUNK_SLOTS).min(layer);
-            self.buf
-                .collect(ctx.xr, self.nl, c0, c1, p_base, self.shear);
-            let ratio = kernel::pair_batch(
-                &sd,
-                &ctx.pair_const[p_base..],
-                ctx.dt,
-                &self.buf.act,
-                self.shear,
-                &mut self.buf.out,
-            );
+            let ratio = ChunkPass {
+                ctx: &ctx,
+                nl: self.nl,
+                c0,
+                c1,
+                p_base,
+                shear: &mut *self.shear,
+                buf: &mut *self.buf,
+                sums: Some((s0, s1, &mut *sum_f, &mut *sum_t)),
+            }
+            .run();
             chunk_stats.max_overlap_ratio = chunk_stats.max_overlap_ratio.max(ratio);
-            chunk_stats.pair_contacts += self.buf.act.len();
-            apply_pairs(&self.buf.act, &self.buf.out, s0, s1, sum_f, sum_t);
+            chunk_stats.pair_contacts += self.buf.len;
             finish(&mut self, c0, c1, sum_f, sum_t);
             c0 = c1;
         }
-        apply_pairs(&self.edge.act, &self.edge.out, s0, s1, sum_f, sum_t);
+        apply_pairs(self.edge, s0, s1, sum_f, sum_t);
         finish(&mut self, layer, s1, sum_f, sum_t);
         stats.merge(chunk_stats)
     }
@@ -813,7 +881,7 @@ pub(crate) struct PackBlock<'a> {
 impl PackBlock<'_> {
     /// Packs the sphere at block position `i`; true when it moved more than skin/2 from its
     /// reference position (or the position is not finite), i.e. the list must be rebuilt.
-    #[inline]
+    #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn set(
         &mut self,

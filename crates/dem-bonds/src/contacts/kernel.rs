@@ -12,17 +12,22 @@
 //! the contact law in contact-hertz cannot silently diverge from this copy. Only the
 //! instruction count differs (no per-contact struct marshalling, SIMD lanes).
 //!
-//! [`LANES`] = 4 also with plain SSE2 (two xmm registers per lane array): the law is a chain
-//! of dependent square roots and divisions (|d|, √(R*δ), √(S_n m*), 1/|ω_rel|), and two
-//! independent register halves keep the divider busy while one half waits (≈ 8 % of the whole
-//! contact step on the settled 8000-sphere deck against 2 lanes; 8 lanes spill and lose).
+//! [`LANES`] = 4. The kernel is compiled into `contacts::ChunkPass`, which pulp's runtime
+//! dispatch builds once per x86 instruction set: with AVX2 (x86-64-v3) a lane array is one
+//! ymm register, with plain SSE2 two xmm registers, whose independent halves keep the divider
+//! busy through the chain of dependent square roots and divisions (|d|, √(R*δ), √(S_n m*),
+//! 1/|ω_rel|). Measured on the settled 8000-sphere deck (Sapphire Rapids): SSE2 4 lanes
+//! ≈ 8 % of the contact step faster than 2 lanes; AVX2 4 lanes ≈ 7 % of the whole step faster
+//! than SSE2; AVX2 8 lanes and AVX-512 (pulp's `x86-v4`) slower than AVX2 4 lanes. Rust never
+//! contracts a multiply and an add into an FMA by itself, so the bits are the same on every
+//! instruction set.
 
 use contact_hertz::PairCoefficients;
 use glam::DVec3;
 use std::array::from_fn;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-/// Contacts evaluated together (module docs: 4 with SSE2 or AVX2).
+/// Contacts evaluated together (module docs).
 pub(crate) const LANES: usize = 4;
 
 /// `√(5/6)` exactly as contact-hertz's damping prefactor.
@@ -261,7 +266,12 @@ pub(crate) struct PairOut {
 
 /// Evaluates the contacts `act[k]` (first, second slot; the caller has checked
 /// `0 < |x_s − x_t|² < (r_s + r_t)²`, sphere_sphere's condition) with tangential histories
-/// `act[k].hist`, writing the updated history to `shear[act[k].h]` and the force to `out[k]`. Returns the largest `overlap / min(r_s, r_t)`.
+/// `act[k].hist`, writing the updated history to `shear[act[k].h]` and the force to `out[k]`.
+/// Returns the largest `overlap / min(r_s, r_t)`.
+///
+/// Always inlined, so that it is compiled for the instruction set of the caller's SIMD
+/// dispatch (`contacts::ChunkPass`).
+#[inline(always)]
 pub(crate) fn pair_batch(
     s: &SphereData<'_>,
     pc: &[PairConst],
