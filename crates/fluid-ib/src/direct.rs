@@ -96,8 +96,108 @@ impl DirectCholesky {
             }
             col_ptr.push(row_idx.len());
         }
-        let nnz = row_idx.len();
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let (symbolic, mem) = Self::analyse(n, &col_ptr, &row_idx)?;
+        let mut s = Self {
+            n,
+            values: vec![0.0; row_idx.len()],
+            col_ptr,
+            row_idx,
+            diag_slot,
+            link_slot,
+            l_values: vec![0.0; symbolic.len_val()],
+            symbolic,
+            mem,
+            pinned,
+            factored: false,
+            factorisations: 0,
+        };
+        s.factor(a)?;
+        Ok(s)
+    }
+
+    /// Analyses and factorises a general symmetric operator of `diag.len()` unknowns given
+    /// by its diagonal and its links `(i, j, w)` (`i ≠ j`; entries `−w` at `(i, j)` and
+    /// `(j, i)`, repeated pairs add up), with the unknowns marked in `pinned` fixed to zero
+    /// (one per floating component makes a singular operator definite). The operator is
+    /// not tied to a [`Stencil`]: [`DirectCholesky::factor`] is not available for it.
+    pub fn from_links(
+        diag: &[f64],
+        links: &[(usize, usize, f64)],
+        pinned: Vec<bool>,
+    ) -> Result<Self> {
+        let n = diag.len();
+        if pinned.len() != n {
+            return Err(FluidError::InvalidParameter {
+                field: "solver.direct.pinned",
+                value: format!("{} flags for {n} unknowns", pinned.len()),
+                reason: "needs one flag per unknown",
+            });
+        }
+        let mut cols: Vec<Vec<(usize, f64)>> = (0..n).map(|j| vec![(j, diag[j])]).collect();
+        for &(i, j, wl) in links {
+            if i >= n || j >= n || i == j || !wl.is_finite() {
+                return Err(FluidError::InvalidParameter {
+                    field: "solver.direct.links",
+                    value: format!("({i}, {j}, {wl:e})"),
+                    reason: "a link joins two different unknowns below the count with a finite weight",
+                });
+            }
+            if pinned[i] || pinned[j] {
+                continue;
+            }
+            let (r, c) = if i < j { (i, j) } else { (j, i) };
+            cols[c].push((r, -wl));
+        }
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        let mut values = Vec::new();
+        let mut diag_slot = vec![0usize; n];
+        col_ptr.push(0);
+        for (j, col) in cols.iter_mut().enumerate() {
+            col.sort_by_key(|e| e.0);
+            let mut last_row = usize::MAX;
+            for &(r, v) in col.iter() {
+                if r != last_row {
+                    row_idx.push(r);
+                    values.push(0.0);
+                    last_row = r;
+                }
+                let slot = row_idx.len() - 1;
+                if r == j {
+                    diag_slot[j] = slot;
+                    values[slot] = if pinned[j] { 1.0 } else { v };
+                } else {
+                    values[slot] += v;
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+        let (symbolic, mem) = Self::analyse(n, &col_ptr, &row_idx)?;
+        let mut s = Self {
+            n,
+            values,
+            col_ptr,
+            row_idx,
+            diag_slot,
+            link_slot: [Vec::new(), Vec::new(), Vec::new()],
+            l_values: vec![0.0; symbolic.len_val()],
+            symbolic,
+            mem,
+            pinned,
+            factored: false,
+            factorisations: 0,
+        };
+        s.factor_values()?;
+        Ok(s)
+    }
+
+    /// Symbolic analysis of an upper-triangular CSC pattern and the reusable workspace.
+    fn analyse(
+        n: usize,
+        col_ptr: &[usize],
+        row_idx: &[usize],
+    ) -> Result<(SymbolicCholesky<usize>, MemBuffer)> {
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
         let symbolic = factorize_symbolic_cholesky(
             sym,
             Side::Upper,
@@ -118,23 +218,7 @@ impl DirectCholesky {
             value: format!("{n} unknowns"),
             reason: "cannot allocate the factorisation workspace",
         })?;
-        let l_values = vec![0.0; symbolic.len_val()];
-        let mut s = Self {
-            n,
-            col_ptr,
-            row_idx,
-            values: vec![0.0; nnz],
-            diag_slot,
-            link_slot,
-            symbolic,
-            l_values,
-            mem,
-            pinned,
-            factored: false,
-            factorisations: 0,
-        };
-        s.factor(a)?;
-        Ok(s)
+        Ok((symbolic, mem))
     }
 
     fn pins(n: usize, null: &Nullspace) -> Vec<bool> {
@@ -171,8 +255,15 @@ impl DirectCholesky {
 
     /// Numeric refactorisation with the coefficients of `a` (same pattern).
     pub fn factor(&mut self, a: &Stencil) -> Result<()> {
-        self.values.iter_mut().for_each(|v| *v = 0.0);
         let n = self.n;
+        if a.len() != n || self.link_slot[0].len() != n {
+            return Err(FluidError::InvalidParameter {
+                field: "solver.direct",
+                value: format!("{} unknowns for a factor of {n}", a.len()),
+                reason: "the factor was not analysed from a stencil of this size",
+            });
+        }
+        self.values.iter_mut().for_each(|v| *v = 0.0);
         for i in 0..n {
             if self.pinned[i] {
                 self.values[self.diag_slot[i]] = 1.0;
@@ -201,6 +292,12 @@ impl DirectCholesky {
                 self.values[slot] -= wl;
             }
         }
+        self.factor_values()
+    }
+
+    /// Numeric factorisation of the assembled `values`.
+    fn factor_values(&mut self) -> Result<()> {
+        let n = self.n;
         let sym = SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx);
         let mat = SparseColMatRef::new(sym, &self.values);
         let stack = MemStack::new(&mut self.mem);

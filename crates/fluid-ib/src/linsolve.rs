@@ -2,6 +2,12 @@
 //! matrix-free geometric multigrid (aggregation coarsening, red–black Gauss–Seidel smoothing,
 //! faer Cholesky on the coarsest level) used either as a stand-alone V-cycle iteration or as
 //! the preconditioner of conjugate gradients. Every solve reports iterations and residuals.
+//!
+//! Disconnected operators (sealed fluid pockets cut off by solids) are handled per connected
+//! component: the small floating components ([`Multigrid`] "pockets") are solved exactly by
+//! one sparse Cholesky factor and kept out of the multigrid hierarchy, the others go through
+//! the V-cycle, and the constant of every floating component is removed from the right-hand
+//! side, the residual and the preconditioned residual.
 
 use crate::direct::DirectCholesky;
 use crate::error::{FluidError, Result};
@@ -244,10 +250,142 @@ struct Level {
     b: Vec<f64>,
 }
 
+/// Small floating components of the operator ("pockets": fluid sealed off by solids),
+/// solved exactly by one sparse Cholesky factor of the operator restricted to them and kept
+/// out of the multigrid hierarchy. Aggregation merges cells of different components into
+/// one coarse cell, so the coarse levels cannot represent a pocket's own modes, and
+/// red–black smoothing cannot reduce the difference mode of a two-cell pocket joined only
+/// across an odd periodic seam (both cells have the same colour and are updated Jacobi-wise,
+/// which maps that mode to its negative); the V-cycle preconditioner was then singular on
+/// the range of the operator and CG stalled.
+struct Pockets {
+    /// Fine unknown of each pocket unknown (compact order).
+    cells: Vec<usize>,
+    /// Factor of the operator restricted to the pockets; the first unknown of each floating
+    /// pocket is pinned to zero (exact for a compatible right-hand side).
+    chol: DirectCholesky,
+    /// Compact right-hand side and solution.
+    buf: Vec<f64>,
+    /// True if some component is left to the multigrid hierarchy.
+    has_main: bool,
+}
+
+impl Pockets {
+    /// Selects the pockets among the floating components `null` of `a` (labelled once per
+    /// operator by [`Nullspace::find`]): components of at most two unknowns always, then the
+    /// others smallest first while their total stays within `budget` unknowns. `None` (no
+    /// extra work) when no floating component is that small — in particular for a connected
+    /// operator larger than `budget`, the normal case, which is unchanged.
+    fn find(a: &Stencil, null: &Nullspace, budget: usize) -> Result<Option<Pockets>> {
+        let mut order: Vec<usize> = (0..null.n_comp)
+            .filter(|&c| null.count[c] <= budget.max(2))
+            .collect();
+        if order.is_empty() || null.comp.len() != a.len() {
+            return Ok(None);
+        }
+        order.sort_by_key(|&c| (null.count[c], c));
+        let mut chosen = vec![false; null.n_comp];
+        let mut total = 0usize;
+        for &c in &order {
+            let m = null.count[c];
+            if m <= 2 || total + m <= budget {
+                chosen[c] = true;
+                total += m;
+            } else {
+                break;
+            }
+        }
+        let mut cells = Vec::with_capacity(total);
+        let mut pinned = Vec::with_capacity(total);
+        let mut first = vec![true; null.n_comp];
+        let mut n_active = 0usize;
+        for (i, &c) in null.comp.iter().enumerate() {
+            n_active += usize::from(a.active[i]);
+            if c != u32::MAX && chosen[c as usize] {
+                cells.push(i);
+                pinned.push(std::mem::replace(&mut first[c as usize], false));
+            }
+        }
+        let has_main = n_active > cells.len();
+        let mut local = vec![u32::MAX; a.len()];
+        for (k, &i) in cells.iter().enumerate() {
+            local[i] = k as u32;
+        }
+        let mut diag = Vec::with_capacity(total);
+        let mut links = Vec::new();
+        for (k, &i) in cells.iter().enumerate() {
+            diag.push(a.diag[i]);
+            for d in 0..3 {
+                let wl = a.w[d][i];
+                if wl == 0.0 {
+                    continue;
+                }
+                if let Some(j) = a.up(i, d) {
+                    // A link stays within its component, so `j` is a pocket unknown.
+                    if j != i && local[j] != u32::MAX {
+                        links.push((k, local[j] as usize, wl));
+                    }
+                }
+            }
+        }
+        let chol = DirectCholesky::from_links(&diag, &links, pinned)?;
+        Ok(Some(Pockets {
+            cells,
+            chol,
+            buf: vec![0.0; total],
+            has_main,
+        }))
+    }
+
+    /// Operator `a` with the pocket unknowns made inactive (the one the hierarchy is built
+    /// from).
+    fn masked(&self, a: &Stencil) -> Stencil {
+        let mut m = a.clone();
+        for &i in &self.cells {
+            m.active[i] = false;
+        }
+        m
+    }
+
+    /// Sets the pocket entries of `z` to the exact pocket solution for right-hand side `r`.
+    fn solve(&mut self, r: &[f64], z: &mut [f64]) {
+        for (v, &i) in self.buf.iter_mut().zip(&self.cells) {
+            *v = r[i];
+        }
+        self.chol.solve_in_place(&mut self.buf);
+        self.restore(z);
+    }
+
+    /// Writes the last pocket solution into the pocket entries of `z`.
+    fn restore(&self, z: &mut [f64]) {
+        for (v, &i) in self.buf.iter().zip(&self.cells) {
+            z[i] = *v;
+        }
+    }
+
+    /// Zeroes the pocket entries of `v`.
+    fn zero(&self, v: &mut [f64]) {
+        for &i in &self.cells {
+            v[i] = 0.0;
+        }
+    }
+
+    fn memory_bytes(&self) -> usize {
+        16 * self.cells.len() + self.chol.memory_bytes()
+    }
+}
+
 /// Geometric multigrid (V-cycle) and multigrid-preconditioned CG.
+///
+/// On a disconnected operator the small floating components are pockets solved exactly; the
+/// preconditioner is then the block-diagonal combination of the V-cycle (on the remaining
+/// components, with the hierarchy built without the pockets) and the exact pocket solve,
+/// followed by the removal of every floating component's constant: symmetric and positive
+/// definite on the range of the operator for any number of floating components.
 pub struct Multigrid {
     levels: Vec<Level>,
     coarse: DirectCholesky,
+    pockets: Option<Pockets>,
     pcg: bool,
     sweeps: usize,
     lap_scale: f64,
@@ -258,6 +396,8 @@ pub struct Multigrid {
     p: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
+    /// Residual with the pocket entries zeroed (allocated only when there are pockets).
+    rm: Vec<f64>,
 }
 
 impl Multigrid {
@@ -265,14 +405,20 @@ impl Multigrid {
     pub fn new(a: &Stencil, null: &Nullspace, opt: &SolverOptions, pcg: bool) -> Result<Self> {
         let n = a.len();
         let lap_scale = 0.5;
-        let levels = Self::build_levels(a, lap_scale, opt.coarse_max_unknowns);
+        let (pockets, levels) = Self::build(a, null, lap_scale, opt.coarse_max_unknowns)?;
         let coarse = match levels.last() {
             Some(l) => DirectCholesky::new(&l.a, &Nullspace::find(&l.a))?,
             None => DirectCholesky::new(a, null)?,
         };
+        let rm = if pockets.is_some() {
+            vec![0.0; n]
+        } else {
+            Vec::new()
+        };
         Ok(Self {
             levels,
             coarse,
+            pockets,
             pcg,
             sweeps: opt.smoothing_sweeps,
             lap_scale,
@@ -283,7 +429,27 @@ impl Multigrid {
             p: vec![0.0; n],
             q: vec![0.0; n],
             b: vec![0.0; n],
+            rm,
         })
+    }
+
+    /// The pockets of `a` (floating components `null`; only if `a` is too large for one
+    /// direct solve) and the coarse levels, built from `a` without its pockets.
+    fn build(
+        a: &Stencil,
+        null: &Nullspace,
+        lap_scale: f64,
+        coarse_max: usize,
+    ) -> Result<(Option<Pockets>, Vec<Level>)> {
+        if a.len() <= coarse_max {
+            return Ok((None, Vec::new()));
+        }
+        let pockets = Pockets::find(a, null, coarse_max)?;
+        let levels = match &pockets {
+            Some(p) => Self::build_levels(&p.masked(a), lap_scale, coarse_max),
+            None => Self::build_levels(a, lap_scale, coarse_max),
+        };
+        Ok((pockets, levels))
     }
 
     fn build_levels(a: &Stencil, lap_scale: f64, coarse_max: usize) -> Vec<Level> {
@@ -318,6 +484,11 @@ impl Multigrid {
         self.levels.len() + 1
     }
 
+    /// Number of unknowns in sealed pockets solved directly (0 for a connected operator).
+    pub fn pocket_unknowns(&self) -> usize {
+        self.pockets.as_ref().map_or(0, |p| p.cells.len())
+    }
+
     fn cycle(levels: &mut [Level], coarse: &mut DirectCholesky, sweeps: usize) {
         let (lev, rest) = levels.split_first_mut().expect("non-empty");
         if rest.is_empty() {
@@ -348,6 +519,31 @@ impl Multigrid {
         a.prolong_add(cd, &self.levels[0].x, x);
         a.smooth(b, x, self.sweeps, true);
     }
+
+    /// Preconditioned residual `z = M⁻¹ r` of CG: one V-cycle from zero on the multigrid
+    /// components, the exact solve on the pockets, then each floating component's constant
+    /// removed.
+    fn precondition(&mut self, a: &Stencil, r: &[f64], z: &mut [f64]) {
+        z.iter_mut().for_each(|v| *v = 0.0);
+        match self.pockets.take() {
+            None => self.vcycle(a, r, z),
+            Some(mut pk) => {
+                if pk.has_main {
+                    // The pockets are not linked to the other unknowns: with their residual
+                    // zeroed the V-cycle acts on the other components only (its values on
+                    // the pocket unknowns are overwritten below).
+                    let mut rm = std::mem::take(&mut self.rm);
+                    rm.copy_from_slice(r);
+                    pk.zero(&mut rm);
+                    self.vcycle(a, &rm, z);
+                    self.rm = rm;
+                }
+                pk.solve(r, z);
+                self.pockets = Some(pk);
+            }
+        }
+        self.null.project(z);
+    }
 }
 
 impl LinearSolver for Multigrid {
@@ -361,7 +557,12 @@ impl LinearSolver for Multigrid {
 
     fn update(&mut self, a: &Stencil, null: &Nullspace) -> Result<()> {
         self.null = null.clone();
-        self.levels = Self::build_levels(a, self.lap_scale, self.coarse_max);
+        let (pockets, levels) = Self::build(a, null, self.lap_scale, self.coarse_max)?;
+        self.levels = levels;
+        if pockets.is_some() && self.rm.len() != a.len() {
+            self.rm = vec![0.0; a.len()];
+        }
+        self.pockets = pockets;
         match self.levels.last() {
             Some(l) => {
                 let null = Nullspace::find(&l.a);
@@ -406,9 +607,7 @@ impl LinearSolver for Multigrid {
                 let mut z = std::mem::take(&mut self.z);
                 let mut p = std::mem::take(&mut self.p);
                 let mut q = std::mem::take(&mut self.q);
-                z.iter_mut().for_each(|v| *v = 0.0);
-                self.vcycle(a, &r, &mut z);
-                self.null.project(&mut z);
+                self.precondition(a, &r, &mut z);
                 p.copy_from_slice(&z);
                 let mut rz = dot(&r, &z);
                 while it < max_iter {
@@ -426,8 +625,7 @@ impl LinearSolver for Multigrid {
                     if res <= tol {
                         break;
                     }
-                    z.iter_mut().for_each(|v| *v = 0.0);
-                    self.vcycle(a, &r, &mut z);
+                    self.precondition(a, &r, &mut z);
                     let rz_new = dot(&r, &z);
                     let beta = rz_new / rz;
                     rz = rz_new;
@@ -439,9 +637,19 @@ impl LinearSolver for Multigrid {
                 self.p = p;
                 self.q = q;
             } else {
+                // The pockets are solved once; every cycle restores their exact values (the
+                // coarse correction is prolonged onto every active cell).
+                if let Some(pk) = self.pockets.as_mut() {
+                    pk.solve(&bb, x);
+                }
                 while it < max_iter && res > tol {
                     it += 1;
-                    self.vcycle(a, &bb, x);
+                    if self.pockets.as_ref().is_none_or(|p| p.has_main) {
+                        self.vcycle(a, &bb, x);
+                    }
+                    if let Some(pk) = &self.pockets {
+                        pk.restore(x);
+                    }
                     self.null.project(x);
                     res = rel_residual(a, &bb, x, &mut r, &self.null, bn);
                 }
@@ -469,6 +677,9 @@ impl LinearSolver for Multigrid {
         let mut m = 8 * (self.r.len() * 6);
         for l in &self.levels {
             m += 8 * l.a.len() * (5 + 3) + l.a.len();
+        }
+        if let Some(p) = &self.pockets {
+            m += p.memory_bytes() + 8 * self.rm.len();
         }
         m + self.coarse.memory_bytes()
     }

@@ -89,7 +89,8 @@ fn projected_block_case(
 
 proptest! {
     // A fixed seed: the random cases are the same in every run (a random seed found the
-    // MG-PCG failure of `mg_pcg_disconnected_pockets`, which is open; see there).
+    // MG-PCG stall on sealed fluid pockets, fixed since; `mg_pcg_disconnected_pockets` keeps
+    // the case it shrank to).
     #![proptest_config(ProptestConfig {
         cases: 24,
         rng_seed: proptest::test_runner::RngSeed::Fixed(0x0005_EED0_FF1D),
@@ -115,13 +116,15 @@ proptest! {
     }
 }
 
-/// Known defect (open): on this 3×3×2 grid, periodic in x, a solid block leaves fluid pockets
-/// that the multigrid hierarchy (coarse_max_unknowns = 16) does not treat consistently, and
-/// MG-preconditioned CG stalls (relative residual ≈ 8e-6 after 200 iterations, tolerance
-/// 1e-13); the direct solver projects the same case exactly. Found by a random proptest case;
-/// kept as the minimal input it shrank to.
+/// Regression (fixed defect): on this 3×3×2 grid, periodic in x, a solid block leaves three
+/// sealed fluid pockets (two of two cells joined only across the periodic seam, one of
+/// twelve); with coarse_max_unknowns = 16 MG-preconditioned CG used to stall at a relative
+/// residual ≈ 8e-6 after 200 iterations (tolerance 1e-13): aggregation merged the pockets on
+/// the coarse level and red–black smoothing cannot reduce a seam pair's difference mode, so
+/// the preconditioner was singular on the operator's range. Small pockets are now solved
+/// directly. Checks max |∇·u| after the projection: reference 0, tolerance 1e-10 U/h (as
+/// the direct solver). Found by a random proptest case; kept as the minimal input it shrank to.
 #[test]
-#[ignore = "known defect: MG-PCG stalls on disconnected fluid pockets of a tiny grid"]
 fn mg_pcg_disconnected_pockets() {
     let (_, after) = projected_block_case(
         [3, 3, 2],
@@ -133,11 +136,150 @@ fn mg_pcg_disconnected_pockets() {
     )
     .unwrap();
     let (u0, h) = (CASE_U0, CASE_H);
+    println!(
+        "max |div u| = {after:e} (reference 0), tolerance 1e-10 U/h = {:e}",
+        1e-10 * u0 / h
+    );
     assert!(
         after < 1e-10 * u0 / h,
         "max |div u| = {after:e} (reference 0), tolerance 1e-10 U/h = {:e}",
         1e-10 * u0 / h
     );
+}
+
+/// Unit-weight-scaled 7-point Poisson operator on `dims` (periodic in x only) whose active
+/// unknowns are the cells where `fluid(i, j, k)`; links carry positive pseudo-random weights
+/// in [0.5, 1.5] (cut-cell-like); `closure` adds a Dirichlet closure (anchor) to one cell.
+fn poisson_on(
+    dims: [usize; 3],
+    fluid: impl Fn(usize, usize, usize) -> bool,
+    closure: Option<([usize; 3], f64)>,
+) -> fluid_ib::stencil::Stencil {
+    use fluid_ib::grid::Dims;
+    let d = Dims {
+        n: dims,
+        periodic: [true, false, false],
+    };
+    let mut a = fluid_ib::stencil::Stencil::identity(d);
+    let n = d.len();
+    for i in 0..n {
+        let [x, y, z] = d.ijk(i);
+        a.active[i] = fluid(x, y, z);
+    }
+    let mut sum = vec![0.0; n];
+    for i in 0..n {
+        if !a.active[i] {
+            continue;
+        }
+        for c in 0..3 {
+            if let Some(o) = d.neighbour(d.ijk(i), c, true) {
+                let j = d.idx(o[0], o[1], o[2]);
+                if j != i && a.active[j] {
+                    let p = DVec3::new(i as f64, j as f64, c as f64);
+                    let wl = 1.0 + 0.5 * noise(p, 7, 3);
+                    a.w[c][i] = wl;
+                    sum[i] += wl;
+                    sum[j] += wl;
+                }
+            }
+        }
+    }
+    if let Some((c, v)) = closure {
+        sum[d.idx(c[0], c[1], c[2])] += v;
+    }
+    for ((dg, &act), &s) in a.diag.iter_mut().zip(&a.active).zip(&sum) {
+        *dg = if act { s } else { 1.0 };
+    }
+    a.finalize();
+    a
+}
+
+/// Six components on a 9×8×6 grid periodic in x: the main region (162 cells, floating),
+/// sealed floating pockets of 24, 12, 2 and 2 cells (each two-cell pocket joined only across
+/// the odd periodic seam, both aggregated into the same two coarse cells) and an anchored
+/// 4-cell pocket. MG-PCG and stand-alone multigrid (with the four floating pockets solved
+/// directly, coarse_max_unknowns = 64, and with the 24-cell one left in the hierarchy with
+/// the main region and the anchored pocket, 16) reach the
+/// relative residual tolerance 1e-12 and agree with the direct solution per component up to
+/// its constant: reference 0, max |Δx| / max |x| ≤ 1e-9.
+#[test]
+fn sealed_pockets_match_direct() {
+    use ::validation::{Check, Tolerance, assert_checks};
+    use fluid_ib::linsolve::make_solver;
+    use fluid_ib::stencil::Nullspace;
+    let fluid = |i: usize, j: usize, k: usize| -> bool {
+        let main = j >= 5;
+        // Two pockets joined only across the seam, aggregated into the same coarse cells.
+        let seam_pairs = (i == 0 || i == 8) && ((j == 1 && k == 1) || (j == 0 && k == 0));
+        let b12 = (2..5).contains(&i) && j < 2 && k < 2;
+        let c24 = (2..6).contains(&i) && j < 3 && (3..5).contains(&k);
+        let d4 = (6..8).contains(&i) && j < 2 && k == 5;
+        main || seam_pairs || b12 || c24 || d4
+    };
+    let a = poisson_on([9, 8, 6], fluid, Some(([6, 0, 5], 0.5)));
+    let null = Nullspace::find(&a);
+    let mut sizes = null.count.clone();
+    sizes.sort_unstable();
+    assert_eq!(
+        sizes,
+        vec![2, 2, 12, 24, 162],
+        "floating components of the test operator"
+    );
+    let n = a.len();
+    let b: Vec<f64> = (0..n)
+        .map(|i| {
+            if a.active[i] {
+                noise(DVec3::new(i as f64, 0.5, 0.25), 11, 0)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let tol = 1e-12;
+    let solve = |kind: SolverKind, coarse_max: usize| -> (Vec<f64>, SolveStats) {
+        let opt = SolverOptions {
+            coarse_max_unknowns: coarse_max,
+            ..SolverOptions::default()
+        };
+        let mut s = make_solver(kind, &a, &null, &opt).unwrap();
+        let mut x = vec![0.0; n];
+        let st = s.solve(&a, &b, &mut x, tol, 200, "pressure").unwrap();
+        null.project(&mut x);
+        (x, st)
+    };
+    let (x_ref, _) = solve(SolverKind::Direct, 64);
+    let scale = x_ref.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(scale > 0.0, "direct solution is zero");
+    let mut checks = Vec::new();
+    for kind in [SolverKind::MgPcg, SolverKind::Multigrid] {
+        for coarse_max in [64, 16] {
+            let (x, st) = solve(kind, coarse_max);
+            let case = format!(
+                "sealed pockets, {kind:?}, coarse_max_unknowns {coarse_max}, {} iterations",
+                st.iterations
+            );
+            let dx = x
+                .iter()
+                .zip(&x_ref)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f64::max);
+            checks.push(Check::new(
+                case.clone(),
+                "max |x − x_direct| / max |x_direct| (per-component constant removed)",
+                0.0,
+                dx / scale,
+                Tolerance::Absolute(1e-9),
+            ));
+            checks.push(Check::new(
+                case,
+                "relative residual ‖b − Ax‖/‖b‖ (bound: tolerance)",
+                tol,
+                st.final_residual,
+                Tolerance::AtMost,
+            ));
+        }
+    }
+    assert_checks(&checks);
 }
 
 fn channel(solver: SolverKind) -> FluidSolver {
