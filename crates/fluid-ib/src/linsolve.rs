@@ -521,9 +521,13 @@ impl Multigrid {
     }
 
     /// Preconditioned residual `z = M⁻¹ r` of CG: one V-cycle from zero on the multigrid
-    /// components, the exact solve on the pockets, then each floating component's constant
-    /// removed.
-    fn precondition(&mut self, a: &Stencil, r: &[f64], z: &mut [f64]) {
+    /// components, the exact solve on the pockets, then the constant of each floating
+    /// component removed. The constants do not change the iterates (`r` has zero mean per
+    /// component and `A 1 = 0`); they are removed on the `first` call of a (re)start, and on
+    /// every call if there are several floating components or pockets (one O(n) pass that
+    /// keeps the per-component constants the V-cycle and the pinned solves add from
+    /// accumulating in `p` and `x`); a connected operator keeps the cost it had.
+    fn precondition(&mut self, a: &Stencil, r: &[f64], z: &mut [f64], first: bool) {
         z.iter_mut().for_each(|v| *v = 0.0);
         match self.pockets.take() {
             None => self.vcycle(a, r, z),
@@ -542,7 +546,9 @@ impl Multigrid {
                 self.pockets = Some(pk);
             }
         }
-        self.null.project(z);
+        if first || self.null.n_comp > 1 || self.pockets.is_some() {
+            self.null.project(z);
+        }
     }
 }
 
@@ -607,32 +613,41 @@ impl LinearSolver for Multigrid {
                 let mut z = std::mem::take(&mut self.z);
                 let mut p = std::mem::take(&mut self.p);
                 let mut q = std::mem::take(&mut self.q);
-                self.precondition(a, &r, &mut z);
-                p.copy_from_slice(&z);
-                let mut rz = dot(&r, &z);
-                while it < max_iter {
-                    it += 1;
-                    a.apply(&p, &mut q);
-                    let pq = dot(&p, &q);
-                    if !(pq > 0.0) {
+                loop {
+                    self.precondition(a, &r, &mut z, true);
+                    p.copy_from_slice(&z);
+                    let mut rz = dot(&r, &z);
+                    let mut recursive_converged = false;
+                    while it < max_iter {
+                        it += 1;
+                        a.apply(&p, &mut q);
+                        let pq = dot(&p, &q);
+                        if !(pq > 0.0) {
+                            break;
+                        }
+                        let alpha = rz / pq;
+                        axpy(alpha, &p, x);
+                        axpy(-alpha, &q, &mut r);
+                        self.null.project(&mut r);
+                        res = norm(&r) / bn;
+                        if res <= tol {
+                            recursive_converged = true;
+                            break;
+                        }
+                        self.precondition(a, &r, &mut z, false);
+                        let rz_new = dot(&r, &z);
+                        let beta = rz_new / rz;
+                        rz = rz_new;
+                        xpby(&z, beta, &mut p);
+                    }
+                    // True residual (guards against drift of the recursive one).
+                    res = rel_residual(a, &bb, x, &mut r, &self.null, bn);
+                    // If only the recursive residual reached the tolerance (drift near
+                    // round-off), restart from the true one while iterations remain.
+                    if res <= tol || !recursive_converged || it >= max_iter {
                         break;
                     }
-                    let alpha = rz / pq;
-                    axpy(alpha, &p, x);
-                    axpy(-alpha, &q, &mut r);
-                    self.null.project(&mut r);
-                    res = norm(&r) / bn;
-                    if res <= tol {
-                        break;
-                    }
-                    self.precondition(a, &r, &mut z);
-                    let rz_new = dot(&r, &z);
-                    let beta = rz_new / rz;
-                    rz = rz_new;
-                    xpby(&z, beta, &mut p);
                 }
-                // True residual (guards against drift of the recursive one).
-                res = rel_residual(a, &bb, x, &mut r, &self.null, bn);
                 self.z = z;
                 self.p = p;
                 self.q = q;

@@ -147,6 +147,34 @@ fn mg_pcg_disconnected_pockets() {
     );
 }
 
+/// Regression (fixed defect): on this 6×4×4 grid (no-slip/pressure in x, walls in y,
+/// periodic z) the recursive CG residual reached the tolerance 1e-13 after 8 iterations
+/// while the true one was 1.0003e-13 (drift at round-off), and the solve failed; MG-PCG now
+/// restarts from the true residual. Found by a 5000-case proptest run with another seed.
+/// Checks max |∇·u| after the projection: reference 0, tolerance 1e-10 U/h.
+#[test]
+fn mg_pcg_restarts_on_residual_drift() {
+    let (_, after) = projected_block_case(
+        [6, 4, 4],
+        [2, 1, 0],
+        [0.3439239678119549, 0.4116133028679107, 0.2],
+        0.3257241153891487,
+        7838201558831083465,
+        true,
+    )
+    .unwrap();
+    let (u0, h) = (CASE_U0, CASE_H);
+    println!(
+        "max |div u| = {after:e} (reference 0), tolerance 1e-10 U/h = {:e}",
+        1e-10 * u0 / h
+    );
+    assert!(
+        after < 1e-10 * u0 / h,
+        "max |div u| = {after:e} (reference 0), tolerance 1e-10 U/h = {:e}",
+        1e-10 * u0 / h
+    );
+}
+
 /// Unit-weight-scaled 7-point Poisson operator on `dims` (periodic in x only) whose active
 /// unknowns are the cells where `fluid(i, j, k)`; links carry positive pseudo-random weights
 /// in [0.5, 1.5] (cut-cell-like); `closure` adds a Dirichlet closure (anchor) to one cell.
