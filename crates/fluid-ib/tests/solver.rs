@@ -227,7 +227,8 @@ fn poisson_on(
 /// the odd periodic seam, both aggregated into the same two coarse cells) and an anchored
 /// 4-cell pocket. MG-PCG and stand-alone multigrid (with the four floating pockets solved
 /// directly, coarse_max_unknowns = 64, and with the 24-cell one left in the hierarchy with
-/// the main region and the anchored pocket, 16) reach the
+/// the main region and the anchored pocket, 16; also after `update` from the same box
+/// without the solid) reach the
 /// relative residual tolerance 1e-12 and agree with the direct solution per component up to
 /// its constant: reference 0, max |Δx| / max |x| ≤ 1e-9.
 #[test]
@@ -264,48 +265,67 @@ fn sealed_pockets_match_direct() {
         })
         .collect();
     let tol = 1e-12;
-    let solve = |kind: SolverKind, coarse_max: usize| -> (Vec<f64>, SolveStats) {
+    // The same box without the solid: the solvers are also built on it and then updated to
+    // the sealed operator (links only vanish, as when a body moves in), as in a time step.
+    let open = poisson_on([9, 8, 6], |_, _, _| true, Some(([6, 0, 5], 0.5)));
+    let solve = |kind: SolverKind, coarse_max: usize, updated: bool| -> (Vec<f64>, SolveStats) {
         let opt = SolverOptions {
             coarse_max_unknowns: coarse_max,
             ..SolverOptions::default()
         };
-        let mut s = make_solver(kind, &a, &null, &opt).unwrap();
+        let mut s = if updated {
+            let mut s = make_solver(kind, &open, &Nullspace::find(&open), &opt).unwrap();
+            s.update(&a, &null).unwrap();
+            s
+        } else {
+            make_solver(kind, &a, &null, &opt).unwrap()
+        };
         let mut x = vec![0.0; n];
         let st = s.solve(&a, &b, &mut x, tol, 200, "pressure").unwrap();
         null.project(&mut x);
         (x, st)
     };
-    let (x_ref, _) = solve(SolverKind::Direct, 64);
+    let (x_ref, _) = solve(SolverKind::Direct, 64, false);
     let scale = x_ref.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(scale > 0.0, "direct solution is zero");
     let mut checks = Vec::new();
-    for kind in [SolverKind::MgPcg, SolverKind::Multigrid] {
-        for coarse_max in [64, 16] {
-            let (x, st) = solve(kind, coarse_max);
-            let case = format!(
-                "sealed pockets, {kind:?}, coarse_max_unknowns {coarse_max}, {} iterations",
-                st.iterations
-            );
-            let dx = x
-                .iter()
-                .zip(&x_ref)
-                .map(|(p, q)| (p - q).abs())
-                .fold(0.0, f64::max);
-            checks.push(Check::new(
-                case.clone(),
-                "max |x − x_direct| / max |x_direct| (per-component constant removed)",
-                0.0,
-                dx / scale,
-                Tolerance::Absolute(1e-9),
-            ));
-            checks.push(Check::new(
-                case,
-                "relative residual ‖b − Ax‖/‖b‖ (bound: tolerance)",
-                tol,
-                st.final_residual,
-                Tolerance::AtMost,
-            ));
-        }
+    for (kind, coarse_max, updated) in [
+        (SolverKind::MgPcg, 64, false),
+        (SolverKind::MgPcg, 16, false),
+        (SolverKind::MgPcg, 16, true),
+        (SolverKind::Multigrid, 64, false),
+        (SolverKind::Multigrid, 16, false),
+        (SolverKind::Multigrid, 16, true),
+    ] {
+        let (x, st) = solve(kind, coarse_max, updated);
+        let how = if updated {
+            "updated from the open box"
+        } else {
+            "built"
+        };
+        let case = format!(
+            "sealed pockets, {kind:?} {how}, coarse_max_unknowns {coarse_max}, {} iterations",
+            st.iterations
+        );
+        let dx = x
+            .iter()
+            .zip(&x_ref)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max);
+        checks.push(Check::new(
+            case.clone(),
+            "max |x − x_direct| / max |x_direct| (per-component constant removed)",
+            0.0,
+            dx / scale,
+            Tolerance::Absolute(1e-9),
+        ));
+        checks.push(Check::new(
+            case,
+            "relative residual ‖b − Ax‖/‖b‖ (bound: tolerance)",
+            tol,
+            st.final_residual,
+            Tolerance::AtMost,
+        ));
     }
     assert_checks(&checks);
 }
