@@ -256,8 +256,9 @@ struct Level {
 /// one coarse cell, so the coarse levels cannot represent a pocket's own modes, and
 /// red–black smoothing cannot reduce the difference mode of a two-cell pocket joined only
 /// across an odd periodic seam (both cells have the same colour and are updated Jacobi-wise,
-/// which maps that mode to its negative); the V-cycle preconditioner was then singular on
-/// the range of the operator and CG stalled.
+/// which maps that mode to its negative, so two sweeps leave it unchanged); left in the
+/// hierarchy, such pockets make the V-cycle preconditioner singular on the range of the
+/// operator and CG stalls.
 struct Pockets {
     /// Fine unknown of each pocket unknown (compact order).
     cells: Vec<usize>,
