@@ -63,6 +63,7 @@
 mod kernel;
 
 use crate::neighbor::NeighborList;
+use crate::par;
 use crate::spheres::{SphereId, Spheres};
 use contact_hertz::{
     ContactError, ContactKinematics, Material, PairCoefficients, TangentialHistory, contact_force,
@@ -324,6 +325,9 @@ impl Plan {
 fn block_work(ps: &[u32], ws: &[u32], s0: usize, s1: usize) -> f64 {
     ((ps[s1] - ps[s0]) as usize + 2 * (s1 - s0) + 8 * (ws[s1] - ws[s0]) as usize) as f64
 }
+
+/// Slots per parallel task of the rebuild's per-pair loops.
+const REBUILD_BLOCK: usize = 1024;
 
 /// Slots per chunk of the pair pass (the chunk's active contacts stay in L1/L2).
 const CHUNK_SLOTS: usize = 256;
@@ -959,17 +963,6 @@ fn add_sums(
     }
 }
 
-/// Splits `s` at the ascending offsets `bounds` (first 0, last `s.len()`).
-fn split_at_bounds<'a, T>(mut s: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
-    let mut out = Vec::with_capacity(bounds.len().saturating_sub(1));
-    for w in bounds.windows(2) {
-        let (head, tail) = s.split_at_mut(w[1] - w[0]);
-        out.push(head);
-        s = tail;
-    }
-    out
-}
-
 impl ContactModel {
     /// A contact model: `materials[k]` is the contact material of spheres with
     /// [`Spheres::material`] `k`; `walls` are the static walls, all of `wall_material`; `skin`
@@ -1290,9 +1283,9 @@ impl ContactModel {
         let lim = self.neighbor.half_skin_squared();
         let reference = self.neighbor.reference_positions();
         let bounds = &self.plan.slot;
-        split_at_bounds(&mut self.rows[..n], bounds)
+        par::split_mut(&mut self.rows[..n], bounds)
             .into_iter()
-            .zip(split_at_bounds(&mut self.xr[..n], bounds))
+            .zip(par::split_mut(&mut self.xr[..n], bounds))
             .enumerate()
             .map(|(b, (rows, xr))| PackBlock {
                 rows,
@@ -1310,7 +1303,7 @@ impl ContactModel {
         let ctx = ctx_of!(self, dt);
         let nl = &self.neighbor;
         let plan = &self.plan;
-        let mut pieces = split_at_bounds(&mut self.shear[..n_pairs], &pb).into_iter();
+        let mut pieces = par::split_mut(&mut self.shear[..n_pairs], &pb).into_iter();
         let mut tasks = Vec::with_capacity(plan.blocks());
         for (b, ((edge, head), stats)) in self
             .edge_buf
@@ -1352,8 +1345,8 @@ impl ContactModel {
         let ws = nl.wall_start();
         let n_cand = nl.wall_candidates().len();
         let wb: Vec<usize> = plan.slot.iter().map(|&s| ws[s] as usize).collect();
-        let hist = split_at_bounds(&mut self.wall_hist[..n_cand], &wb);
-        let pieces = split_at_bounds(&mut self.shear[..n_pairs], &pb);
+        let hist = par::split_mut(&mut self.wall_hist[..n_cand], &wb);
+        let pieces = par::split_mut(&mut self.shear[..n_pairs], &pb);
         let edge_buf = &self.edge_buf;
         let head_buf = &self.head_buf;
         let edge_stats = &self.edge_stats;
@@ -1394,8 +1387,8 @@ impl ContactModel {
             edges.into_iter().for_each(EdgeTask::run);
         }
         let n = *bounds.last().unwrap_or(&0);
-        let fb = split_at_bounds(&mut sum_f[..n], &bounds);
-        let tb = split_at_bounds(&mut sum_t[..n], &bounds);
+        let fb = par::split_mut(&mut sum_f[..n], &bounds);
+        let tb = par::split_mut(&mut sum_t[..n], &bounds);
         let tasks = self.main_tasks(dt);
         if parallel {
             tasks
@@ -1541,33 +1534,36 @@ impl ContactModel {
         self.shear.clear();
         self.shear.resize(n_pairs, DVec3::ZERO);
         if let Some((old_ps, old_pj, old_shear)) = old_csr {
-            // Each non-zero old history onto the new pair of the same two spheres, with the
-            // sign flipped when the new list orders them the other way round.
-            let slot_of = self.neighbor.slot_of();
+            // Each new pair takes the non-zero old history of the same two spheres (old slots
+            // are the storage indices), with the sign flipped when the new list orders them
+            // the other way round. Gathered per new pair, in parallel over blocks of slots.
+            let order = self.neighbor.order();
             let ps = self.neighbor.pair_start();
             let pj = self.neighbor.pair_second_slot();
-            for a in 0..old_ps.len().saturating_sub(1) {
-                for p in old_ps[a] as usize..old_ps[a + 1] as usize {
-                    let sh = old_shear[p];
-                    if !sh.to_array().iter().any(|c| c.to_bits() != 0) {
-                        continue;
-                    }
-                    let b = old_pj[p] as usize;
-                    let (sa, sb) = (slot_of[a], slot_of[b]);
-                    let (first, second, sign) = if sa < sb {
-                        (sa, sb, 1.0)
-                    } else {
-                        (sb, sa, -1.0)
-                    };
-                    let f = first as usize;
-                    for q in ps[f] as usize..ps[f + 1] as usize {
-                        if pj[q] == second {
-                            self.shear[q] = sh * sign;
-                            break;
+            let slot_bounds: Vec<usize> = (0..=n.div_ceil(REBUILD_BLOCK))
+                .map(|b| (b * REBUILD_BLOCK).min(n))
+                .collect();
+            let pair_bounds: Vec<usize> = slot_bounds.iter().map(|&s| ps[s] as usize).collect();
+            par::split_mut(&mut self.shear, &pair_bounds)
+                .into_par_iter()
+                .enumerate()
+                .for_each(|(b, shear)| {
+                    let q0 = pair_bounds[b];
+                    for f in slot_bounds[b]..slot_bounds[b + 1] {
+                        let a = order[f] as usize;
+                        for q in ps[f] as usize..ps[f + 1] as usize {
+                            let b = order[pj[q] as usize] as usize;
+                            let (lo, hi, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
+                            let (p0, p1) = (old_ps[lo] as usize, old_ps[lo + 1] as usize);
+                            if let Some(p) = old_pj[p0..p1].iter().position(|&t| t as usize == hi) {
+                                let sh = old_shear[p0 + p];
+                                if sh.to_array().iter().any(|c| c.to_bits() != 0) {
+                                    shear[q - q0] = sh * sign;
+                                }
+                            }
                         }
                     }
-                }
-            }
+                });
         }
         if !carry.is_empty() {
             let mut start = vec![0u32; n + 1];
@@ -1639,27 +1635,37 @@ impl ContactModel {
         }
     }
 
-    /// Computes the per-pair constants of the freshly built list from the sphere storage.
+    /// Computes the per-pair constants of the freshly built list from the sphere storage (in
+    /// parallel over blocks of slots; each constant from the same inputs either way).
     fn update_pair_constants_from(&mut self, spheres: &Spheres) {
         let order = self.neighbor.order();
         for (s, m) in self.slot_mass.iter_mut().enumerate() {
             *m = spheres.mass[order[s] as usize];
         }
+        let n = order.len();
         let ps = self.neighbor.pair_start();
         let pj = self.neighbor.pair_second_slot();
         self.pair_const.clear();
-        for (s, w) in ps.windows(2).enumerate() {
-            let a = order[s] as usize;
-            for &t in &pj[w[0] as usize..w[1] as usize] {
-                let b = order[t as usize] as usize;
-                self.pair_const.push(kernel::PairConst::new(
-                    spheres.radius[a],
-                    spheres.radius[b],
-                    spheres.mass[a],
-                    spheres.mass[b],
-                ));
-            }
-        }
+        self.pair_const
+            .resize(pj.len(), kernel::PairConst::default());
+        let slot_bounds: Vec<usize> = (0..=n.div_ceil(REBUILD_BLOCK))
+            .map(|b| (b * REBUILD_BLOCK).min(n))
+            .collect();
+        let pair_bounds: Vec<usize> = slot_bounds.iter().map(|&s| ps[s] as usize).collect();
+        let (radius, mass) = (&spheres.radius, &spheres.mass);
+        par::split_mut(&mut self.pair_const, &pair_bounds)
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(b, pc)| {
+                let q0 = pair_bounds[b];
+                for s in slot_bounds[b]..slot_bounds[b + 1] {
+                    let a = order[s] as usize;
+                    for q in ps[s] as usize..ps[s + 1] as usize {
+                        let t = order[pj[q] as usize] as usize;
+                        pc[q - q0] = kernel::PairConst::new(radius[a], radius[t], mass[a], mass[t]);
+                    }
+                }
+            });
     }
 
     /// The complete restartable state: neighbour-list reference and all non-zero histories,

@@ -101,3 +101,44 @@ where
         items.into_iter().map(f).collect()
     }
 }
+
+/// Runs `f` on the calling thread while the pool's other workers poll for rayon work
+/// ([`rayon::yield_now`]) instead of going to sleep, so that the short parallel loops inside
+/// `f` (the neighbour-list rebuild's) start at once: on this VM a sleeping worker takes about
+/// 0.1 ms to wake, as long as such a loop. Returns `f`'s result; with one thread, just `f()`.
+///
+/// A poller never runs on the calling thread (it returns at once if the caller picks it up
+/// while waiting inside `f`), so `f` can always finish, and the pollers stop when it has.
+pub(crate) fn with_workers_awake<R, F>(f: F) -> R
+where
+    R: Send,
+    F: FnOnce() -> R + Send,
+{
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let threads = rayon::current_num_threads();
+    let Some(caller) = rayon::current_thread_index() else {
+        return f();
+    };
+    if threads < 2 {
+        return f();
+    }
+    let stop = AtomicBool::new(false);
+    let mut out = None;
+    rayon::scope(|sc| {
+        for _ in 1..threads {
+            sc.spawn(|_| {
+                if rayon::current_thread_index() == Some(caller) {
+                    return;
+                }
+                while !stop.load(Ordering::Acquire) {
+                    if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                        std::hint::spin_loop();
+                    }
+                }
+            });
+        }
+        out = Some(f());
+        stop.store(true, Ordering::Release);
+    });
+    out.expect("f ran in the scope")
+}

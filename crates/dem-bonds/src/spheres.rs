@@ -110,24 +110,153 @@ impl Spheres {
     /// Reorders the storage: afterwards slot `j` holds the sphere that was in slot `order[j]`.
     /// `order` must be a permutation of `0..len()` (checked by the caller).
     pub fn permute(&mut self, order: &[usize]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-            let permuted: Vec<T> = order.iter().map(|&k| v[k]).collect();
-            *v = permuted;
+        match Cycles::new(order) {
+            Some(c) => self.permute_cycles(&c),
+            None => {
+                fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+                    let permuted: Vec<T> = order.iter().map(|&k| v[k]).collect();
+                    *v = permuted;
+                }
+                apply(&mut self.id, order);
+                apply(&mut self.rod, order);
+                apply(&mut self.material, order);
+                apply(&mut self.radius, order);
+                apply(&mut self.mass, order);
+                apply(&mut self.inertia, order);
+                apply(&mut self.position, order);
+                apply(&mut self.velocity, order);
+                apply(&mut self.omega, order);
+                apply(&mut self.orientation, order);
+                apply(&mut self.force, order);
+                apply(&mut self.torque, order);
+                apply(&mut self.external_force, order);
+                apply(&mut self.external_torque, order);
+                apply(&mut self.fixity, order);
+            }
         }
-        apply(&mut self.id, order);
-        apply(&mut self.rod, order);
-        apply(&mut self.material, order);
-        apply(&mut self.radius, order);
-        apply(&mut self.mass, order);
-        apply(&mut self.inertia, order);
-        apply(&mut self.position, order);
-        apply(&mut self.velocity, order);
-        apply(&mut self.omega, order);
-        apply(&mut self.orientation, order);
-        apply(&mut self.force, order);
-        apply(&mut self.torque, order);
-        apply(&mut self.external_force, order);
-        apply(&mut self.external_torque, order);
-        apply(&mut self.fixity, order);
+    }
+
+    /// [`Spheres::permute`] by a permutation's cycles, in place (no allocation; the arrays in
+    /// two parallel groups).
+    pub(crate) fn permute_cycles(&mut self, c: &Cycles) {
+        rayon::join(
+            || {
+                c.apply(&mut self.id);
+                c.apply(&mut self.rod);
+                c.apply(&mut self.material);
+                c.apply(&mut self.radius);
+                c.apply(&mut self.mass);
+                c.apply(&mut self.inertia);
+                c.apply(&mut self.position);
+                c.apply(&mut self.velocity);
+            },
+            || {
+                c.apply(&mut self.omega);
+                c.apply(&mut self.orientation);
+                c.apply(&mut self.force);
+                c.apply(&mut self.torque);
+                c.apply(&mut self.external_force);
+                c.apply(&mut self.external_torque);
+                c.apply(&mut self.fixity);
+            },
+        );
+    }
+}
+
+/// A permutation of `0..n` as its non-trivial cycles, to apply one reordering to many arrays
+/// in place (`new[j] = old[order[j]]`) without allocating.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Cycles {
+    n: usize,
+    /// The cycles' members, one cycle after another (`j, order[j], order[order[j]], …`).
+    flat: Vec<u32>,
+    /// End of each cycle in `flat`.
+    ends: Vec<u32>,
+}
+
+impl Cycles {
+    /// The cycles of `order`; `None` when it is not a permutation of `0..order.len()`.
+    pub(crate) fn new(order: &[usize]) -> Option<Self> {
+        let n = order.len();
+        let mut seen = vec![false; n];
+        let (mut flat, mut ends) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            if seen[i] {
+                continue;
+            }
+            if order[i] == i {
+                seen[i] = true;
+                continue;
+            }
+            let mut j = i;
+            loop {
+                if j >= n || seen[j] {
+                    return None;
+                }
+                seen[j] = true;
+                flat.push(j as u32);
+                j = order[j];
+                if j == i {
+                    break;
+                }
+            }
+            ends.push(flat.len() as u32);
+        }
+        Some(Cycles { n, flat, ends })
+    }
+
+    /// Applies the permutation to `v` in place (`v` of another length is left unchanged).
+    pub(crate) fn apply<T: Copy>(&self, v: &mut [T]) {
+        if v.len() != self.n {
+            return;
+        }
+        let mut a = 0usize;
+        for &e in &self.ends {
+            let c = &self.flat[a..e as usize];
+            let tmp = v[c[0] as usize];
+            for w in c.windows(2) {
+                v[w[0] as usize] = v[w[1] as usize];
+            }
+            v[c[c.len() - 1] as usize] = tmp;
+            a = e as usize;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cycles;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Applying a permutation's cycles in place equals the gather `new[j] = old[order[j]]`.
+        #[test]
+        fn cycles_equal_gather(perm in Just((0..300usize).collect::<Vec<_>>()).prop_shuffle(), len in 0usize..300) {
+            let order: Vec<usize> = {
+                // A permutation of 0..len: the shuffled values below len, in their shuffled order.
+                perm.iter().copied().filter(|&k| k < len).collect()
+            };
+            let old: Vec<u64> = (0..len as u64).map(|k| k * 7 + 3).collect();
+            let gathered: Vec<u64> = order.iter().map(|&k| old[k]).collect();
+            let c = Cycles::new(&order).expect("a permutation");
+            let mut v = old.clone();
+            c.apply(&mut v);
+            prop_assert_eq!(&v, &gathered, "in-place cycles differ from the gather for order {:?}", order);
+        }
+    }
+
+    /// Not a permutation: repeated or out-of-range entries are rejected.
+    #[test]
+    fn cycles_reject_non_permutations() {
+        for order in [vec![0, 0], vec![1, 2], vec![2, 0, 1, 1]] {
+            assert!(
+                Cycles::new(&order).is_none(),
+                "order {order:?} is not a permutation but was accepted"
+            );
+        }
+        assert!(
+            Cycles::new(&[1, 0, 2]).is_some(),
+            "order [1, 0, 2] is a permutation but was rejected"
+        );
     }
 }

@@ -58,7 +58,7 @@ use crate::error::{DemError, ForceChannel, Owner, fmt_vec};
 use crate::material::{RodMaterial, validate_contact_material};
 use crate::par;
 use crate::rod::{FreeSphereSpec, RodSpec, sample_centreline};
-use crate::spheres::{Fixity, NewSphere, SphereId, Spheres};
+use crate::spheres::{Cycles, Fixity, NewSphere, SphereId, Spheres};
 use crate::timestep::{
     Criterion, CriterionLimit, RAYLEIGH_FRACTION, TimeStepReport, bond_limits, rayleigh_time,
 };
@@ -951,18 +951,41 @@ impl DemSystem {
     /// sphere at old index `order[j]`); bonds and the incidence follow. Ids and every sum are
     /// unchanged.
     fn permute_storage(&mut self, order: &[usize]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-            if v.len() == order.len() {
-                *v = order.iter().map(|&k| v[k]).collect();
+        // The neighbour list's order is always a permutation; `Cycles::new` checks it.
+        let Some(c) = Cycles::new(order) else {
+            fn gather<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+                if v.len() == order.len() && order.iter().all(|&k| k < v.len()) {
+                    *v = order.iter().map(|&k| v[k]).collect();
+                }
             }
-        }
-        self.spheres.permute(order);
-        apply(&mut self.bond_force, order);
-        apply(&mut self.bond_torque, order);
-        apply(&mut self.contact_force, order);
-        apply(&mut self.contact_torque, order);
-        apply(&mut self.kick, order);
-        apply(&mut self.weight, order);
+            self.spheres.permute(order);
+            gather(&mut self.bond_force, order);
+            gather(&mut self.bond_torque, order);
+            gather(&mut self.contact_force, order);
+            gather(&mut self.contact_torque, order);
+            gather(&mut self.kick, order);
+            gather(&mut self.weight, order);
+            self.reindex_after_permute();
+            return;
+        };
+        self.spheres.permute_cycles(&c);
+        rayon::join(
+            || {
+                c.apply(&mut self.bond_force);
+                c.apply(&mut self.bond_torque);
+                c.apply(&mut self.contact_force);
+            },
+            || {
+                c.apply(&mut self.contact_torque);
+                c.apply(&mut self.kick);
+                c.apply(&mut self.weight);
+            },
+        );
+        self.reindex_after_permute();
+    }
+
+    /// Id index, bond ends and incidence after the storage was permuted.
+    fn reindex_after_permute(&mut self) {
         for (j, &id) in self.spheres.id.iter().enumerate() {
             self.id_to_index[id as usize] = j;
         }
@@ -981,7 +1004,13 @@ impl DemSystem {
         let moved = self.drift(dt, &bounds, sorted);
         // A sphere moved past skin/2, or the storage is not in slot order yet (first step after
         // a reorder or a restored state): rebuild, re-sort, repack.
-        let rebuilt = (!sorted || moved) && self.refresh_contacts(blocks);
+        let rebuilt = (!sorted || moved) && {
+            if blocks > 1 {
+                par::with_workers_awake(|| self.refresh_contacts(blocks))
+            } else {
+                self.refresh_contacts(blocks)
+            }
+        };
         let (bad, broken) = self.forces(dt, blocks, true, rebuilt);
         self.steps += 1;
         self.time += dt;
