@@ -15,7 +15,7 @@ const SETTLE_STEPS: u64 = 15_000;
 /// Timed steps of the settled bed.
 const TIMED_STEPS: u64 = 2_000;
 /// Timed runs per configuration.
-const REPEATS: usize = 3;
+const REPEATS: usize = 5;
 
 /// Median, minimum and maximum of `v` (sorted in place; `v` not empty).
 fn median_range(v: &mut [f64]) -> (f64, f64, f64) {
