@@ -1,7 +1,8 @@
 //! The contact model's batched pair kernel equals contact-hertz's scalar law
 //! (`ContactKinematics::sphere_sphere` + `contact_force`) for every contact, up to the sign of
 //! zero, across lanes of mixed materials and models of one material, sliding and sticking
-//! contacts, CDT on/off and β = 0.
+//! contacts, CDT on/off and β = 0; and its wall contacts equal `sphere_wall` + `contact_force`
+//! against boxes, planes and posts, with the histories kept per feature.
 
 mod contacts_common;
 
@@ -250,4 +251,132 @@ fn mass_change_between_rebuilds_is_seen() {
         f[i],
         cf.force_i
     );
+}
+
+/// One sphere near the corner of an `Inside` box (up to three face contacts), an oblique plane
+/// and an `Outside` post (side, cap or rim), with its motion.
+#[derive(Debug, Clone)]
+struct WallCase {
+    mat: u32,
+    r: f64,
+    /// Position in units of r from the box corner region (0..1 each: overlapping 0 to 3 faces).
+    x: DVec3,
+    v: DVec3,
+    w: DVec3,
+}
+
+fn wall_case() -> impl Strategy<Value = WallCase> {
+    (
+        0u32..3,
+        5e-4f64..2e-3,
+        (0.9f64..1.2, 0.9f64..1.2, 0.9f64..1.2),
+        vec3(0.5),
+        vec3(300.0),
+    )
+        .prop_map(|(mat, r, (x, y, z), v, w)| WallCase {
+            mat,
+            r,
+            x: DVec3::new(x, y, z),
+            v,
+            w,
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// The model's wall contacts (sums and per-feature history bookkeeping) equal
+    /// contact-hertz's scalar `sphere_wall` + `contact_force` per feature, summed per wall
+    /// from zero in the shapes' feature order, bitwise up to the sign of zero, over three
+    /// steps (so histories are carried, updated, created and dropped), with the same number
+    /// of wall contacts and the same stored histories.
+    #[test]
+    fn wall_contacts_match_contact_force_bitwise(
+        cases in prop::collection::vec(wall_case(), 1..24),
+        dt in 1e-7f64..1e-5,
+        drift in vec3(2e-4),
+    ) {
+        use geometry::{FreeSide, Shape, Wall};
+        use std::collections::HashMap;
+        let mats = vec![deck_material(), second_material(), elastic_material()];
+        // Each sphere gets its own corner of a row of identical cells along x (cell k at
+        // x = 0.05 k): a container box per cell would overlap, so the walls are one long
+        // container box, planes y = 0 and z = 0 being its faces, plus an oblique plane and a
+        // post at each sphere's corner region.
+        let mut walls = vec![Wall::new(
+            "box",
+            Shape::Box { min: DVec3::new(-1.0, 0.0, 0.0), max: DVec3::new(2.0, 1.0, 1.0), free: FreeSide::Inside },
+        )];
+        walls.push(Wall::new(
+            "oblique",
+            Shape::Plane { point: DVec3::new(0.0, 0.0, 2.2e-3), normal: DVec3::new(0.1, 0.3, -1.0) },
+        ));
+        let mut s = Spheres::default();
+        for (k, c) in cases.iter().enumerate() {
+            let x0 = DVec3::new(0.05 * k as f64 + 0.01, 0.0, 0.0);
+            let x = x0 + DVec3::new(0.0, c.x.y * c.r, c.x.z * c.r);
+            push(&mut s, 100 + k as u64, c.mat, c.r, 2500.0, x, c.v, c.w);
+            walls.push(Wall::new(
+                "post",
+                Shape::Cylinder {
+                    start: x + DVec3::new(c.r * c.x.x + 2e-4, 0.0, -1e-3),
+                    end: x + DVec3::new(c.r * c.x.x + 2e-4, 0.0, 1e-3),
+                    radius: 2e-4,
+                    free: FreeSide::Outside,
+                },
+            ));
+        }
+        let geometry = Geometry { walls: walls.clone() };
+        let wall_mat = deck_material();
+        let mut model = ContactModel::new(mats.clone(), geometry, wall_mat, 1e-3);
+        let mut reference: HashMap<(u64, usize, u32), DVec3> = HashMap::new();
+        let n = s.len();
+        for step in 0..3 {
+            let (mut f, mut t) = (vec![DVec3::ZERO; n], vec![DVec3::ZERO; n]);
+            let stats = model.accumulate(&s, dt, &mut f, &mut t);
+            let mut next: HashMap<(u64, usize, u32), DVec3> = HashMap::new();
+            for k in 0..n {
+                let coef = PairCoefficients::new(&mats[s.material[k] as usize], &wall_mat);
+                let (mut rf, mut rt) = (DVec3::ZERO, DVec3::ZERO);
+                for (wi, wall) in walls.iter().enumerate() {
+                    let (mut acc_f, mut acc_t, mut any) = (DVec3::ZERO, DVec3::ZERO, false);
+                    wall.shape.for_each_contact(s.position[k], s.radius[k], &mut |sc| {
+                        let Some(kin) = ContactKinematics::sphere_wall(&sc, s.radius[k], s.mass[k], s.velocity[k], s.omega[k]) else {
+                            return;
+                        };
+                        let key = (s.id[k], wi, sc.feature);
+                        let mut h = TangentialHistory { shear: reference.get(&key).copied().unwrap_or(DVec3::ZERO) };
+                        let cf = contact_force(&coef, &kin, &mut h, dt);
+                        acc_f += cf.force_i;
+                        acc_t += cf.torque_i;
+                        any = true;
+                        next.insert(key, h.shear);
+                    });
+                    if any {
+                        rf += acc_f;
+                        rt += acc_t;
+                    }
+                }
+                let (rf, rt) = (DVec3::ZERO + rf, DVec3::ZERO + rt);
+                prop_assert!(same(f[k], rf), "step {}, sphere {}: force {:?} vs scalar {:?}", step, k, f[k], rf);
+                prop_assert!(same(t[k], rt), "step {}, sphere {}: torque {:?} vs scalar {:?}", step, k, t[k], rt);
+            }
+            prop_assert_eq!(stats.wall_contacts, next.len(), "step {}: wall contacts, model vs scalar", step);
+            reference = next;
+            let saved = model.export_state();
+            let mut stored: HashMap<(u64, usize, u32), DVec3> = HashMap::new();
+            for rec in &saved.walls {
+                stored.insert((rec.sphere, rec.wall as usize, rec.feature), rec.history.shear);
+            }
+            let nonzero: HashMap<_, _> = reference.iter().filter(|(_, v)| **v != DVec3::ZERO).map(|(k, v)| (*k, *v)).collect();
+            prop_assert_eq!(stored.len(), nonzero.len(), "step {}: stored wall histories", step);
+            for (key, v) in &nonzero {
+                let got = stored.get(key).copied();
+                prop_assert!(got.is_some_and(|g| same(g, *v)), "step {}: history {:?}: {:?} vs scalar {:?}", step, key, got, v);
+            }
+            for x in &mut s.position {
+                *x += drift;
+            }
+        }
+    }
 }
