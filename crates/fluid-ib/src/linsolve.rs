@@ -253,12 +253,8 @@ struct Level {
 /// Small floating components of the operator ("pockets": fluid sealed off by solids),
 /// solved exactly by one sparse Cholesky factor of the operator restricted to them and kept
 /// out of the multigrid hierarchy. Aggregation merges cells of different components into
-/// one coarse cell, so the coarse levels cannot represent a pocket's own modes, and
-/// red–black smoothing cannot reduce the difference mode of a two-cell pocket joined only
-/// across an odd periodic seam (both cells have the same colour and are updated Jacobi-wise,
-/// which maps that mode to its negative, so two sweeps leave it unchanged); left in the
-/// hierarchy, such pockets make the V-cycle preconditioner singular on the range of the
-/// operator and CG stalls.
+/// one coarse cell, so the coarse levels cannot represent a pocket's own modes and only the
+/// smoother reduces them; solved exactly, a pocket's modes cost no iterations.
 struct Pockets {
     /// Fine unknown of each pocket unknown (compact order).
     cells: Vec<usize>,

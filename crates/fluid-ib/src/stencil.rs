@@ -602,8 +602,11 @@ impl Stencil {
 
     /// One red–black Gauss–Seidel half sweep over the cells of `color` (`(i+j+k) mod 2`).
     /// Planes are updated in phases so that no two planes updated concurrently are
-    /// neighbours; each update is a pure function of the other colour, so the result does
-    /// not depend on the number of threads.
+    /// neighbours (a third phase for the last plane of an odd periodic z), and within a plane
+    /// sequentially (see `gs_plane`, which also orders the same-colour cells of odd periodic
+    /// x and y seams), so the result does not depend on the number of threads. With
+    /// `reverse` the phases, the rows and the seam cells are visited in the opposite order:
+    /// the reverse half sweep is the adjoint of the forward one.
     pub fn gs_color(&self, b: &[f64], x: &mut [f64], color: usize, reverse: bool) {
         let [nx, ny, nz] = self.dims.n;
         let nxy = nx * ny;
@@ -639,7 +642,7 @@ impl Stencil {
                 let zm = nb_index(k, nz, pz, false).and_then(|kk| others[kk].map(|s| (kk, s)));
                 let zp = nb_index(k, nz, pz, true).and_then(|kk| others[kk].map(|s| (kk, s)));
                 let mut tmp = RowW::new(nx);
-                self.gs_plane(k, pl, zm, zp, b, color, &mut tmp);
+                self.gs_plane(k, pl, zm, zp, b, color, reverse, &mut tmp);
             };
             if par {
                 mine.par_iter_mut().for_each(work);
@@ -649,6 +652,13 @@ impl Stencil {
         }
     }
 
+    /// Updates the cells of `color` in plane `k` (values `pl`, z-neighbour planes `zm`, `zp`)
+    /// row by row, `j = 0..ny` (`reverse`: `ny−1..=0`), each row from the current values of
+    /// its neighbours. Cells of one colour are coupled only across an odd periodic seam: in y
+    /// (rows 0 and ny−1, handled by the sequential row order) and in x (cells 0 and nx−1 of a
+    /// row, updated one after the other: cell 0 first, or cell nx−1 first if `reverse`). So
+    /// a half sweep is a Gauss–Seidel sweep in a fixed order and the `reverse` one visits the
+    /// same cells in exactly the opposite order (its adjoint).
     #[allow(clippy::too_many_arguments)]
     fn gs_plane(
         &self,
@@ -658,14 +668,17 @@ impl Stencil {
         zp: Option<(usize, &[f64])>,
         b: &[f64],
         color: usize,
+        reverse: bool,
         s: &mut RowW,
     ) {
         let [nx, ny, _] = self.dims.n;
         let nxy = nx * ny;
         let base = k * nxy;
         let py = self.dims.periodic[1];
+        let odd_px = self.dims.periodic[0] && nx % 2 == 1 && nx > 1;
         let mut t = std::mem::take(&mut s.t);
-        for j in 0..ny {
+        for jr in 0..ny {
+            let j = if reverse { ny - 1 - jr } else { jr };
             let r = j * nx;
             let g0 = base + r;
             let jm = nb_index(j, ny, py, false);
@@ -687,10 +700,27 @@ impl Stencil {
             let br = &b[g0..g0 + nx];
             let start = (color + j + k) % 2;
             let row = &mut pl[r..r + nx];
-            match self.src(4, g0) {
+            let idg = self.src(4, g0);
+            // Odd periodic x: cells 0 and nx−1 are both of this colour and linked across the
+            // seam (weight `w0[nx−1]`); the one updated second sees the new value of the
+            // other (its neighbour sum is corrected by the change).
+            let seam = odd_px && start == 0;
+            let end = if seam { nx - 1 } else { nx };
+            let w_seam = if seam {
+                self.src(0, g0).at(nx - 1)
+            } else {
+                0.0
+            };
+            if seam && reverse {
+                let old = row[nx - 1];
+                row[nx - 1] = (br[nx - 1] + t[nx - 1]) * idg.at(nx - 1);
+                t[0] += w_seam * (row[nx - 1] - old);
+            }
+            let old0 = row[0];
+            match idg {
                 Src::Run { lo, hi, v, out } => {
                     let mut i = start;
-                    while i < nx {
+                    while i < end {
                         let id = if i >= lo && i < hi { v } else { out };
                         row[i] = (br[i] + t[i]) * id;
                         i += 2;
@@ -699,18 +729,24 @@ impl Stencil {
                 _ => {
                     let idg = &self.inv_diag[g0..g0 + nx];
                     let mut i = start;
-                    while i < nx {
+                    while i < end {
                         row[i] = (br[i] + t[i]) * idg[i];
                         i += 2;
                     }
                 }
+            }
+            if seam && !reverse {
+                t[nx - 1] += w_seam * (row[0] - old0);
+                row[nx - 1] = (br[nx - 1] + t[nx - 1]) * idg.at(nx - 1);
             }
         }
         s.t = t;
     }
 
     /// Symmetric Gauss–Seidel smoothing: `sweeps` red–black sweeps, forward colour order
-    /// (red, black) if `!reverse`, else backward (black, red) with reversed plane phases.
+    /// (red, black) if `!reverse`, else backward (black, red) with every half sweep in the
+    /// opposite order, so that the `reverse` smoother is the exact adjoint of the forward one
+    /// (a symmetric V-cycle for CG) for any periodicity and odd or even sizes.
     pub fn smooth(&self, b: &[f64], x: &mut [f64], sweeps: usize, reverse: bool) {
         for _ in 0..sweeps {
             if reverse {

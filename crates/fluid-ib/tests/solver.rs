@@ -684,3 +684,228 @@ fn moving_rod_navier_stokes() {
         "the rod should have crossed the periodic boundary"
     );
 }
+
+/// Small test operator on `dims` with periodicity `periodic`: positive pseudo-random link
+/// weights in [0.5, 1.5] between active cells (cut-cell-like), the cells of `block` (index
+/// ranges) inactive (a solid), and `kind` 0: pure-Neumann Poisson (singular), 1: Poisson
+/// with a Dirichlet closure on the first active cell, 2: Helmholtz (mass term on every row).
+fn small_operator(
+    dims: [usize; 3],
+    periodic: [bool; 3],
+    block: Option<[std::ops::Range<usize>; 3]>,
+    kind: u8,
+) -> fluid_ib::stencil::Stencil {
+    use fluid_ib::grid::Dims;
+    let d = Dims { n: dims, periodic };
+    let mut a = fluid_ib::stencil::Stencil::identity(d);
+    let n = d.len();
+    for i in 0..n {
+        let p = d.ijk(i);
+        a.active[i] = block
+            .as_ref()
+            .is_none_or(|b| !(0..3).all(|c| b[c].contains(&p[c])));
+    }
+    let mut sum = vec![0.0; n];
+    for i in 0..n {
+        if !a.active[i] {
+            continue;
+        }
+        for c in 0..3 {
+            if let Some(o) = d.neighbour(d.ijk(i), c, true) {
+                let j = d.idx(o[0], o[1], o[2]);
+                if j != i && a.active[j] {
+                    let p = DVec3::new(i as f64, j as f64, c as f64);
+                    let wl = 1.0 + 0.5 * noise(p, 5, 1);
+                    a.w[c][i] = wl;
+                    sum[i] += wl;
+                    sum[j] += wl;
+                }
+            }
+        }
+    }
+    match kind {
+        0 => {}
+        1 => {
+            let first = a.active.iter().position(|&x| x).unwrap_or(0);
+            sum[first] += 0.7;
+        }
+        _ => {
+            a.shift = 0.3;
+            for ((v, s), &act) in a.vol.iter_mut().zip(&mut sum).zip(&a.active) {
+                *v = if act { 1.0 } else { 0.0 };
+                *s += a.shift * *v;
+            }
+        }
+    }
+    for ((dg, &act), &s) in a.diag.iter_mut().zip(&a.active).zip(&sum) {
+        *dg = if act { s } else { 1.0 };
+    }
+    a.finalize();
+    a
+}
+
+/// The small operators of the symmetry tests: 5×5×5, 4×5×3 and 7×6×5 grids, each axis
+/// periodic or not (8 combinations), without and with a solid block, as singular Poisson,
+/// anchored Poisson and Helmholtz systems; with a description.
+fn small_operators() -> Vec<(String, fluid_ib::stencil::Stencil)> {
+    let mut v = Vec::new();
+    for dims in [[5, 5, 5], [4, 5, 3], [7, 6, 5]] {
+        for code in 0..8u8 {
+            let periodic = [code & 1 != 0, code & 2 != 0, code & 4 != 0];
+            for with_block in [false, true] {
+                for kind in 0..3u8 {
+                    let block = with_block.then_some([1..3, 1..3, 1..2]);
+                    let name = ["singular Poisson", "anchored Poisson", "Helmholtz"][kind as usize];
+                    let desc = format!(
+                        "{}×{}×{} periodic {periodic:?}{} {name}",
+                        dims[0],
+                        dims[1],
+                        dims[2],
+                        if with_block { " with solid block" } else { "" }
+                    );
+                    v.push((desc, small_operator(dims, periodic, block, kind)));
+                }
+            }
+        }
+    }
+    v
+}
+
+/// Dense `n × n` matrix (column `j` = `f(e_j)`, row-major `m[i * n + j]`) of a linear map.
+fn dense_of(n: usize, mut f: impl FnMut(&[f64], &mut [f64])) -> Vec<f64> {
+    let mut m = vec![0.0; n * n];
+    let mut e = vec![0.0; n];
+    let mut y = vec![0.0; n];
+    for j in 0..n {
+        e[j] = 1.0;
+        y.iter_mut().for_each(|v| *v = 0.0);
+        f(&e, &mut y);
+        for i in 0..n {
+            m[i * n + j] = y[i];
+        }
+        e[j] = 0.0;
+    }
+    m
+}
+
+/// `max |M − Mᵀ| / max |M|` of a dense `n × n` matrix.
+fn asymmetry(n: usize, m: &[f64]) -> f64 {
+    let scale = m.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+    let mut d = 0.0f64;
+    for i in 0..n {
+        for j in 0..i {
+            d = d.max((m[i * n + j] - m[j * n + i]).abs());
+        }
+    }
+    d / scale
+}
+
+/// The multigrid V-cycle (the MG-PCG preconditioner; coarse_max_unknowns 4, so two or three
+/// coarse levels, odd periodic sizes on the coarse levels too) is symmetric on every small
+/// operator of `small_operators`: V is built column by column from one stand-alone V-cycle
+/// on each unit vector (with the null-space projections of the solver, `P V P`);
+/// reference 0, max |V − Vᵀ| / max |V| ≤ 1e-12.
+#[test]
+fn vcycle_preconditioner_is_symmetric() {
+    use ::validation::{Check, Tolerance, assert_checks};
+    use fluid_ib::linsolve::Multigrid;
+    use fluid_ib::stencil::Nullspace;
+    let opt = SolverOptions {
+        coarse_max_unknowns: 4,
+        ..SolverOptions::default()
+    };
+    let mut checks = Vec::new();
+    for (desc, a) in small_operators() {
+        let null = Nullspace::find(&a);
+        let mut mg = Multigrid::new(&a, &null, &opt, false).unwrap();
+        assert!(mg.n_levels() >= 3, "{desc}: {} levels", mg.n_levels());
+        let n = a.len();
+        let v = dense_of(n, |e, y| {
+            // One V-cycle from zero: the iteration cap makes the solve stop (with an error,
+            // unless the unit vector sits on an identity row, solved exactly).
+            let r = mg.solve(&a, e, y, 1e-300, 1, "pressure");
+            assert!(
+                matches!(
+                    r,
+                    Ok(SolveStats { iterations: 1, .. })
+                        | Err(FluidError::LinearSolveNotConverged { iterations: 1, .. })
+                ),
+                "{desc}: {r:?}"
+            );
+        });
+        checks.push(Check::new(
+            desc,
+            "max |V − Vᵀ| / max |V| of the V-cycle",
+            0.0,
+            asymmetry(n, &v),
+            Tolerance::Absolute(1e-12),
+        ));
+    }
+    assert_checks(&checks);
+}
+
+/// The smoother is a true symmetric Gauss–Seidel on every small operator of
+/// `small_operators`, odd periodic sizes included: with `F` one forward sweep and `R` one
+/// reverse sweep from zero (as matrices), `R = Fᵀ` (the post-smoother is the adjoint of the
+/// pre-smoother) and `F = (D − L)⁻¹` with `L` strictly lower in some ordering, checked as
+/// `F⁻¹ + F⁻ᵀ − A = D`, i.e. `F + Fᵀ − Fᵀ A F − Fᵀ D F = 0` (fails if two coupled cells are
+/// updated simultaneously, Jacobi-style). Reference 0, relative tolerance 1e-12 each.
+#[test]
+fn smoother_is_symmetric_gauss_seidel() {
+    use ::validation::{Check, Tolerance, assert_checks};
+    let mut checks = Vec::new();
+    for (desc, a) in small_operators() {
+        let n = a.len();
+        let f = dense_of(n, |e, y| a.smooth(e, y, 1, false));
+        let r = dense_of(n, |e, y| a.smooth(e, y, 1, true));
+        let am = dense_of(n, |e, y| a.apply(e, y));
+        let fscale = f.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+        let mut adj = 0.0f64;
+        for i in 0..n {
+            for j in 0..n {
+                adj = adj.max((r[i * n + j] - f[j * n + i]).abs());
+            }
+        }
+        // af = A F, then e = F + Fᵀ − Fᵀ (A F) − Fᵀ D F.
+        let mut af = vec![0.0; n * n];
+        for i in 0..n {
+            for k in 0..n {
+                let aik = am[i * n + k];
+                if aik != 0.0 {
+                    for j in 0..n {
+                        af[i * n + j] += aik * f[k * n + j];
+                    }
+                }
+            }
+        }
+        let (mut err, mut scale) = (0.0f64, 0.0f64);
+        for i in 0..n {
+            for j in 0..n {
+                let mut ftaf = 0.0;
+                let mut ftdf = 0.0;
+                for k in 0..n {
+                    ftaf += f[k * n + i] * af[k * n + j];
+                    ftdf += f[k * n + i] * a.diag[k] * f[k * n + j];
+                }
+                let e = f[i * n + j] + f[j * n + i] - ftaf - ftdf;
+                err = err.max(e.abs());
+                scale = scale.max(ftdf.abs());
+            }
+        }
+        checks.push(Check::new(
+            desc.clone(),
+            "max |R − Fᵀ| / max |F| (reverse sweep = adjoint of forward sweep)",
+            0.0,
+            adj / fscale,
+            Tolerance::Absolute(1e-12),
+        ));
+        checks.push(Check::new(
+            desc,
+            "max |F + Fᵀ − FᵀAF − FᵀDF| / max |FᵀDF| (Gauss–Seidel: F⁻¹ + F⁻ᵀ − A = D)",
+            0.0,
+            err / scale,
+            Tolerance::Absolute(1e-12),
+        ));
+    }
+    assert_checks(&checks);
+}
