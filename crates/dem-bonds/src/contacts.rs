@@ -329,6 +329,17 @@ fn block_work(ps: &[u32], ws: &[u32], s0: usize, s1: usize) -> f64 {
 /// Slots per parallel task of the rebuild's per-pair loops.
 const REBUILD_BLOCK: usize = 1024;
 
+/// Bounds of the rebuild's parallel tasks over the CSR `ps` (`len + 1` pair starts): slot
+/// bounds every [`REBUILD_BLOCK`] slots, and the pair bounds at those slots.
+fn rebuild_blocks(ps: &[u32]) -> (Vec<usize>, Vec<usize>) {
+    let n = ps.len().saturating_sub(1);
+    let slots: Vec<usize> = (0..=n.div_ceil(REBUILD_BLOCK))
+        .map(|b| (b * REBUILD_BLOCK).min(n))
+        .collect();
+    let pairs = slots.iter().map(|&s| ps[s] as usize).collect();
+    (slots, pairs)
+}
+
 /// Slots per chunk of the pair pass (the chunk's active contacts stay in L1/L2).
 const CHUNK_SLOTS: usize = 256;
 
@@ -1540,10 +1551,7 @@ impl ContactModel {
             let order = self.neighbor.order();
             let ps = self.neighbor.pair_start();
             let pj = self.neighbor.pair_second_slot();
-            let slot_bounds: Vec<usize> = (0..=n.div_ceil(REBUILD_BLOCK))
-                .map(|b| (b * REBUILD_BLOCK).min(n))
-                .collect();
-            let pair_bounds: Vec<usize> = slot_bounds.iter().map(|&s| ps[s] as usize).collect();
+            let (slot_bounds, pair_bounds) = rebuild_blocks(ps);
             par::split_mut(&mut self.shear, &pair_bounds)
                 .into_par_iter()
                 .enumerate()
@@ -1642,16 +1650,12 @@ impl ContactModel {
         for (s, m) in self.slot_mass.iter_mut().enumerate() {
             *m = spheres.mass[order[s] as usize];
         }
-        let n = order.len();
         let ps = self.neighbor.pair_start();
         let pj = self.neighbor.pair_second_slot();
         self.pair_const.clear();
         self.pair_const
             .resize(pj.len(), kernel::PairConst::default());
-        let slot_bounds: Vec<usize> = (0..=n.div_ceil(REBUILD_BLOCK))
-            .map(|b| (b * REBUILD_BLOCK).min(n))
-            .collect();
-        let pair_bounds: Vec<usize> = slot_bounds.iter().map(|&s| ps[s] as usize).collect();
+        let (slot_bounds, pair_bounds) = rebuild_blocks(ps);
         let (radius, mass) = (&spheres.radius, &spheres.mass);
         par::split_mut(&mut self.pair_const, &pair_bounds)
             .into_par_iter()

@@ -135,6 +135,11 @@ fn mg_pcg_disconnected_pockets() {
         true,
     )
     .unwrap();
+    assert_divergence_free(after);
+}
+
+/// Asserts a projected field's max |∇·u| (`after`) is below 1e-10 U/h (reference 0).
+fn assert_divergence_free(after: f64) {
     let (u0, h) = (CASE_U0, CASE_H);
     println!(
         "max |div u| = {after:e} (reference 0), tolerance 1e-10 U/h = {:e}",
@@ -163,16 +168,7 @@ fn mg_pcg_restarts_on_residual_drift() {
         true,
     )
     .unwrap();
-    let (u0, h) = (CASE_U0, CASE_H);
-    println!(
-        "max |div u| = {after:e} (reference 0), tolerance 1e-10 U/h = {:e}",
-        1e-10 * u0 / h
-    );
-    assert!(
-        after < 1e-10 * u0 / h,
-        "max |div u| = {after:e} (reference 0), tolerance 1e-10 U/h = {:e}",
-        1e-10 * u0 / h
-    );
+    assert_divergence_free(after);
 }
 
 /// Unit-weight-scaled 7-point Poisson operator on `dims` (periodic in x only) whose active
