@@ -113,25 +113,21 @@ impl Spheres {
         match Cycles::new(order) {
             Some(c) => self.permute_cycles(&c),
             None => {
-                fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-                    let permuted: Vec<T> = order.iter().map(|&k| v[k]).collect();
-                    *v = permuted;
-                }
-                apply(&mut self.id, order);
-                apply(&mut self.rod, order);
-                apply(&mut self.material, order);
-                apply(&mut self.radius, order);
-                apply(&mut self.mass, order);
-                apply(&mut self.inertia, order);
-                apply(&mut self.position, order);
-                apply(&mut self.velocity, order);
-                apply(&mut self.omega, order);
-                apply(&mut self.orientation, order);
-                apply(&mut self.force, order);
-                apply(&mut self.torque, order);
-                apply(&mut self.external_force, order);
-                apply(&mut self.external_torque, order);
-                apply(&mut self.fixity, order);
+                gather(&mut self.id, order);
+                gather(&mut self.rod, order);
+                gather(&mut self.material, order);
+                gather(&mut self.radius, order);
+                gather(&mut self.mass, order);
+                gather(&mut self.inertia, order);
+                gather(&mut self.position, order);
+                gather(&mut self.velocity, order);
+                gather(&mut self.omega, order);
+                gather(&mut self.orientation, order);
+                gather(&mut self.force, order);
+                gather(&mut self.torque, order);
+                gather(&mut self.external_force, order);
+                gather(&mut self.external_torque, order);
+                gather(&mut self.fixity, order);
             }
         }
     }
@@ -161,6 +157,12 @@ impl Spheres {
             },
         );
     }
+}
+
+/// `v[j] ← v[order[j]]` by a gathered copy (the fallback for an `order` that is not a
+/// permutation; entries out of range panic, as documented on [`Spheres::permute`]).
+pub(crate) fn gather<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+    *v = order.iter().map(|&k| v[k]).collect();
 }
 
 /// A permutation of `0..n` as its non-trivial cycles, to apply one reordering to many arrays

@@ -58,7 +58,7 @@ use crate::error::{DemError, ForceChannel, Owner, fmt_vec};
 use crate::material::{RodMaterial, validate_contact_material};
 use crate::par;
 use crate::rod::{FreeSphereSpec, RodSpec, sample_centreline};
-use crate::spheres::{Cycles, Fixity, NewSphere, SphereId, Spheres};
+use crate::spheres::{Cycles, Fixity, NewSphere, SphereId, Spheres, gather};
 use crate::timestep::{
     Criterion, CriterionLimit, RAYLEIGH_FRACTION, TimeStepReport, bond_limits, rayleigh_time,
 };
@@ -824,22 +824,12 @@ impl DemSystem {
         }
         let contact_state = self.contacts.as_ref().map(|c| c.export_state());
         self.spheres.permute(order);
-        fn apply(v: &mut Vec<DVec3>, order: &[usize]) {
-            *v = order.iter().map(|&k| v[k]).collect();
-        }
-        apply(&mut self.bond_force, order);
-        apply(&mut self.bond_torque, order);
-        apply(&mut self.contact_force, order);
-        apply(&mut self.contact_torque, order);
+        gather(&mut self.bond_force, order);
+        gather(&mut self.bond_torque, order);
+        gather(&mut self.contact_force, order);
+        gather(&mut self.contact_torque, order);
         self.rebuild_constants();
-        for (j, &id) in self.spheres.id.iter().enumerate() {
-            self.id_to_index[id as usize] = j;
-        }
-        for b in &mut self.bonds {
-            b.ia = self.id_to_index[b.a as usize];
-            b.ib = self.id_to_index[b.b as usize];
-        }
-        self.incidence = Incidence::build(n, &self.bonds);
+        self.reindex_after_permute();
         if let (Some(c), Some(state)) = (self.contacts.as_mut(), contact_state) {
             c.import_state(&state, &self.spheres)
                 .map_err(|e| DemError::InvalidInput {
@@ -953,11 +943,6 @@ impl DemSystem {
     fn permute_storage(&mut self, order: &[usize]) {
         // The neighbour list's order is always a permutation; `Cycles::new` checks it.
         let Some(c) = Cycles::new(order) else {
-            fn gather<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-                if v.len() == order.len() && order.iter().all(|&k| k < v.len()) {
-                    *v = order.iter().map(|&k| v[k]).collect();
-                }
-            }
             self.spheres.permute(order);
             gather(&mut self.bond_force, order);
             gather(&mut self.bond_torque, order);

@@ -171,6 +171,46 @@ fn mg_pcg_restarts_on_residual_drift() {
     assert_divergence_free(after);
 }
 
+/// Sets positive pseudo-random weights in [0.5, 1.5] (`noise(·, seed, comp)`) on every link
+/// between active cells of `a` (cut-cell-like) and returns each cell's sum of its link
+/// weights (the diagonal before closures).
+fn random_links(
+    a: &mut fluid_ib::stencil::Stencil,
+    d: fluid_ib::grid::Dims,
+    seed: u64,
+    comp: u64,
+) -> Vec<f64> {
+    let n = d.len();
+    let mut sum = vec![0.0; n];
+    for i in 0..n {
+        if !a.active[i] {
+            continue;
+        }
+        for c in 0..3 {
+            if let Some(o) = d.neighbour(d.ijk(i), c, true) {
+                let j = d.idx(o[0], o[1], o[2]);
+                if j != i && a.active[j] {
+                    let p = DVec3::new(i as f64, j as f64, c as f64);
+                    let wl = 1.0 + 0.5 * noise(p, seed, comp);
+                    a.w[c][i] = wl;
+                    sum[i] += wl;
+                    sum[j] += wl;
+                }
+            }
+        }
+    }
+    sum
+}
+
+/// Diagonal `sum` on active cells, 1 on inactive ones, then finalised.
+fn finish_operator(mut a: fluid_ib::stencil::Stencil, sum: &[f64]) -> fluid_ib::stencil::Stencil {
+    for ((dg, &act), &s) in a.diag.iter_mut().zip(&a.active).zip(sum) {
+        *dg = if act { s } else { 1.0 };
+    }
+    a.finalize();
+    a
+}
+
 /// Unit-weight-scaled 7-point Poisson operator on `dims` (periodic in x only) whose active
 /// unknowns are the cells where `fluid(i, j, k)`; links carry positive pseudo-random weights
 /// in [0.5, 1.5] (cut-cell-like); `closure` adds a Dirichlet closure (anchor) to one cell.
@@ -190,32 +230,11 @@ fn poisson_on(
         let [x, y, z] = d.ijk(i);
         a.active[i] = fluid(x, y, z);
     }
-    let mut sum = vec![0.0; n];
-    for i in 0..n {
-        if !a.active[i] {
-            continue;
-        }
-        for c in 0..3 {
-            if let Some(o) = d.neighbour(d.ijk(i), c, true) {
-                let j = d.idx(o[0], o[1], o[2]);
-                if j != i && a.active[j] {
-                    let p = DVec3::new(i as f64, j as f64, c as f64);
-                    let wl = 1.0 + 0.5 * noise(p, 7, 3);
-                    a.w[c][i] = wl;
-                    sum[i] += wl;
-                    sum[j] += wl;
-                }
-            }
-        }
-    }
+    let mut sum = random_links(&mut a, d, 7, 3);
     if let Some((c, v)) = closure {
         sum[d.idx(c[0], c[1], c[2])] += v;
     }
-    for ((dg, &act), &s) in a.diag.iter_mut().zip(&a.active).zip(&sum) {
-        *dg = if act { s } else { 1.0 };
-    }
-    a.finalize();
-    a
+    finish_operator(a, &sum)
 }
 
 /// Six components on a 9×8×6 grid periodic in x: the main region (162 cells, floating),
@@ -701,24 +720,7 @@ fn small_operator(
             .as_ref()
             .is_none_or(|b| !(0..3).all(|c| b[c].contains(&p[c])));
     }
-    let mut sum = vec![0.0; n];
-    for i in 0..n {
-        if !a.active[i] {
-            continue;
-        }
-        for c in 0..3 {
-            if let Some(o) = d.neighbour(d.ijk(i), c, true) {
-                let j = d.idx(o[0], o[1], o[2]);
-                if j != i && a.active[j] {
-                    let p = DVec3::new(i as f64, j as f64, c as f64);
-                    let wl = 1.0 + 0.5 * noise(p, 5, 1);
-                    a.w[c][i] = wl;
-                    sum[i] += wl;
-                    sum[j] += wl;
-                }
-            }
-        }
-    }
+    let mut sum = random_links(&mut a, d, 5, 1);
     match kind {
         0 => {}
         1 => {
@@ -733,11 +735,7 @@ fn small_operator(
             }
         }
     }
-    for ((dg, &act), &s) in a.diag.iter_mut().zip(&a.active).zip(&sum) {
-        *dg = if act { s } else { 1.0 };
-    }
-    a.finalize();
-    a
+    finish_operator(a, &sum)
 }
 
 /// The small operators of the symmetry tests: 5×5×5, 4×5×3 and 7×6×5 grids, each axis
