@@ -12,9 +12,11 @@ use crate::anchors;
 /// Steps of settling before the settled-bed timing (the deck runs 20000; LIGGGHTS' bed is at
 /// rest by ~15000).
 const SETTLE_STEPS: u64 = 15_000;
-/// Timed steps of the settled bed.
-const TIMED_STEPS: u64 = 2_000;
-/// Timed runs per configuration.
+/// Timed steps of the settled bed per run.
+const TIMED_STEPS: u64 = 1_000;
+/// Interleaved rounds of the settled-bed runs (one run per configuration each).
+const ROUNDS: usize = 15;
+/// LIGGGHTS runs of the deck.
 const REPEATS: usize = 5;
 
 /// Median, minimum and maximum of `v` (sorted in place; `v` not empty).
@@ -41,8 +43,12 @@ fn dem(root: &Path) -> anyhow::Result<()> {
         t0.elapsed().as_secs_f64(),
         settled.energy().kinetic()
     );
-    // The machine's speed drifts by several per cent between runs: each configuration is timed
-    // REPEATS times, interleaved, and the median is reported with the range.
+    // The host's speed drifts by several per cent between runs and comes in bursts that slow
+    // a 2-thread run more than a 1-thread one (it needs both vCPUs at once). The
+    // configurations are timed in ROUNDS interleaved rounds of short runs; each configuration's
+    // median over the rounds is reported with its range, and the 2-thread speed-up as the
+    // median of the per-round ratios (the two runs of a round are seconds apart) next to the
+    // ratio of the medians.
     // The deck integrates no orientations (settle.in's fix nve/sphere has none); rodflow's
     // default does, so that cost is shown too.
     let configs: [(usize, bool, &str); 3] = [
@@ -51,7 +57,7 @@ fn dem(root: &Path) -> anyhow::Result<()> {
         (1, true, "1 thread, orientations integrated too"),
     ];
     let mut samples: Vec<Vec<f64>> = vec![Vec::new(); configs.len()];
-    for _ in 0..REPEATS {
+    for _ in 0..ROUNDS {
         for (k, &(threads, orientation, _)) in configs.iter().enumerate() {
             let mut sys = settled.clone();
             sys.set_integrate_orientation(orientation);
@@ -62,11 +68,16 @@ fn dem(root: &Path) -> anyhow::Result<()> {
             )?);
         }
     }
+    let mut round_ratio: Vec<f64> = samples[1]
+        .iter()
+        .zip(&samples[0])
+        .map(|(two, one)| two / one)
+        .collect();
     let mut rates = Vec::new();
     for (k, &(_, _, label)) in configs.iter().enumerate() {
-        let (med, lo, hi) = median_range(&mut samples[k]);
+        let (med, lo, hi) = median_range(&mut samples[k].clone());
         println!(
-            "  rodflow settled bed, {label}: {med:.4e} sphere-steps/s ({:.1} ns per sphere-step; range {:.1}–{:.1} ns over {REPEATS} runs)",
+            "  rodflow settled bed, {label}: {med:.4e} sphere-steps/s ({:.1} ns per sphere-step; range {:.1}–{:.1} ns over {ROUNDS} runs of {TIMED_STEPS} steps)",
             1e9 / med,
             1e9 / hi,
             1e9 / lo
@@ -74,8 +85,9 @@ fn dem(root: &Path) -> anyhow::Result<()> {
         rates.push(med);
     }
     let with_q = rates[2];
+    let (ratio_med, ratio_lo, ratio_hi) = median_range(&mut round_ratio);
     println!(
-        "  rodflow 2-thread speed-up: {:.2}× (medians)",
+        "  rodflow 2-thread speed-up: {ratio_med:.2}× (median of the {ROUNDS} rounds' ratios; range {ratio_lo:.2}–{ratio_hi:.2}×; ratio of the medians {:.2}×)",
         rates[1] / rates[0]
     );
     if anchors::on_path("liggghts") {

@@ -1,6 +1,8 @@
 //! Profiling driver (not a criterion bench): runs the settled deck with the contact-only driver
 //! for `RODFLOW_STEPS` steps (default 2000) on `RODFLOW_THREADS` threads (default 1) and prints
 //! sphere-steps per second (wall and CPU time), for `perf record` / `valgrind --tool=callgrind`.
+//! `RODFLOW_SYSTEM=5`: the settled `DemSystem` on 1, 2, 1, 2 threads, each step timed alone:
+//! quantiles of the step time (rebuild steps are the top ~2 %) and context switches per step.
 
 use glam::DVec3;
 
@@ -23,6 +25,33 @@ fn cpu_seconds() -> f64 {
             Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
         })
         .unwrap_or(f64::NAN)
+}
+
+/// Voluntary and involuntary context switches of all this process's threads so far (Linux).
+fn ctx_switches() -> (u64, u64) {
+    let mut v = (0, 0);
+    for e in std::fs::read_dir("/proc/self/task")
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        let st = std::fs::read_to_string(e.path().join("status")).unwrap_or_default();
+        for l in st.lines() {
+            let n = |l: &str| {
+                l.split_whitespace()
+                    .nth(1)
+                    .and_then(|x| x.parse::<u64>().ok())
+                    .unwrap_or(0)
+            };
+            if l.starts_with("voluntary_ctxt_switches") {
+                v.0 += n(l);
+            }
+            if l.starts_with("nonvoluntary_ctxt_switches") {
+                v.1 += n(l);
+            }
+        }
+    }
+    v
 }
 
 /// Times `steps` steps of `sys` on `threads` threads and prints the rate, wall ns per
@@ -56,6 +85,50 @@ fn main() {
         for threads in [1, 2, 1, 2] {
             let mut sys = warm.clone();
             timed("rods", &mut sys, steps, threads);
+        }
+        return;
+    }
+    if env("RODFLOW_SYSTEM", 0) == 5 {
+        let settled = bench_cases::settled_deck(bench_cases::DECK_SPHERES, 15_000).expect("deck");
+        for threads in [1usize, 2, 1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
+            let mut sys = settled.clone();
+            let mut cs = (0, 0);
+            let mut t: Vec<f64> = pool.install(|| {
+                sys.advance(200).expect("warm-up");
+                cs = ctx_switches();
+                let r = (0..steps)
+                    .map(|_| {
+                        let t0 = std::time::Instant::now();
+                        sys.step().expect("step");
+                        t0.elapsed().as_secs_f64() * 1e6
+                    })
+                    .collect::<Vec<f64>>();
+                let c = ctx_switches();
+                cs = (c.0 - cs.0, c.1 - cs.1);
+                r
+            });
+            println!(
+                "context switches per step: voluntary {:.2}, involuntary {:.2}",
+                cs.0 as f64 / steps as f64,
+                cs.1 as f64 / steps as f64
+            );
+            let sum: f64 = t.iter().sum();
+            t.sort_by(f64::total_cmp);
+            let q = |f: f64| t[((t.len() - 1) as f64 * f) as usize];
+            println!(
+                "threads {threads}: mean {:.1} us, p10 {:.1} p50 {:.1} p90 {:.1} p99 {:.1} max {:.1}; sum of steps below p50*1.2: {:.1}%",
+                sum / t.len() as f64,
+                q(0.1),
+                q(0.5),
+                q(0.9),
+                q(0.99),
+                q(1.0),
+                100.0 * t.iter().filter(|&&x| x < q(0.5) * 1.2).sum::<f64>() / sum
+            );
         }
         return;
     }

@@ -1241,11 +1241,13 @@ impl ContactModel {
         if b < 2 || seconds.len() != b || seconds.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
             return;
         }
+        // The minimum over the plan's steps: a thread that the host preempts only ever adds
+        // time to its block, and one inflated sample must not shift the next plan's split.
         if self.block_time.len() != b {
             self.block_time = seconds.to_vec();
         } else {
             for (m, &t) in self.block_time.iter_mut().zip(seconds) {
-                *m = 0.8 * *m + 0.2 * t;
+                *m = m.min(t);
             }
         }
     }
