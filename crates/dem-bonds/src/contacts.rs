@@ -491,6 +491,19 @@ pub struct ContactModel {
     identity_order: bool,
     built_ids: Vec<SphereId>,
     pending: Option<ContactState>,
+    simd: SimdLevel,
+}
+
+/// Instruction set of the pair pass ([`ContactModel::set_simd`]); the results are the same bits
+/// at every level (Rust contracts no multiply–add into an FMA on its own).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SimdLevel {
+    /// The widest instruction set the CPU has, chosen at run time (pulp's dispatch: AVX2 on
+    /// x86-64-v3 machines).
+    #[default]
+    Auto,
+    /// The compilation target's baseline only (SSE2 on x86-64): the path of a CPU without AVX2.
+    Baseline,
 }
 
 /// The [`Ctx`] of a [`ContactModel`] for step `dt`, borrowing only the fields it reads (a macro,
@@ -506,6 +519,7 @@ macro_rules! ctx_of {
             n_mat: $m.materials.len(),
             walls: &$m.walls.walls,
             dt: $dt,
+            baseline: $m.simd == SimdLevel::Baseline,
         }
     };
 }
@@ -521,6 +535,8 @@ struct Ctx<'a> {
     n_mat: usize,
     walls: &'a [Wall],
     dt: f64,
+    /// Run the pair pass at [`SimdLevel::Baseline`].
+    baseline: bool,
 }
 
 impl Ctx<'_> {
@@ -649,7 +665,11 @@ impl ChunkPass<'_, '_> {
     /// Runs the pass with the widest SIMD instruction set available; returns the largest
     /// overlap ratio.
     fn run(self) -> f64 {
-        pulp::Arch::new().dispatch(self)
+        if self.ctx.baseline {
+            pulp::WithSimd::with_simd(self, pulp::Scalar)
+        } else {
+            pulp::Arch::new().dispatch(self)
+        }
     }
 }
 
@@ -1020,6 +1040,7 @@ impl ContactModel {
             identity_order: false,
             built_ids: Vec::new(),
             pending: None,
+            simd: SimdLevel::Auto,
         }
     }
 
@@ -1087,6 +1108,17 @@ impl ContactModel {
     /// The neighbour list (pair and wall candidates, build count).
     pub fn neighbor(&self) -> &NeighborList {
         &self.neighbor
+    }
+
+    /// Instruction set of the pair pass (default [`SimdLevel::Auto`]).
+    pub fn simd(&self) -> SimdLevel {
+        self.simd
+    }
+
+    /// Sets the instruction set of the pair pass; every level gives the same bits, so this only
+    /// changes the speed (and lets a test run the non-AVX2 path on an AVX2 machine).
+    pub fn set_simd(&mut self, level: SimdLevel) {
+        self.simd = level;
     }
 
     /// Bonded pairs (ordered or not) excluded from contact. Takes effect at once (the neighbour

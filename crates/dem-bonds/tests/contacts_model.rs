@@ -5,7 +5,7 @@ mod contacts_common;
 
 use contact_hertz::{ContactKinematics, PairCoefficients, TangentialHistory, contact_force};
 use contacts_common::*;
-use dem_bonds::contacts::ContactModel;
+use dem_bonds::contacts::{ContactModel, SimdLevel};
 use dem_bonds::spheres::Spheres;
 use geometry::Geometry;
 use glam::DVec3;
@@ -118,57 +118,83 @@ fn two_sphere_collision_matches_single_pair_law() {
     ]);
 }
 
+/// Final state, rebuild count and last pair / wall contact counts of a dense mixed-material
+/// pack (with exclusions) in an open box of planes: 300 steps on `threads` threads with the
+/// pair pass at `simd`.
+fn dense_box_run(threads: usize, simd: SimdLevel) -> (Spheres, usize, usize, usize) {
+    let mats = vec![deck_material(), second_material()];
+    let wall = second_material();
+    run_in_pool(threads, || {
+        let mut s = random_pack(3000, 0.03, 1.0e-3, 42);
+        let mut model = ContactModel::new(mats.clone(), open_box(0.03), wall, 2e-4);
+        model.set_simd(simd);
+        let excl: Vec<(u64, u64)> = (0..200).map(|k| (s.id[2 * k], s.id[2 * k + 1])).collect();
+        model.set_excluded_pairs(&excl);
+        let mut rebuilds = 0;
+        let mut contacts = 0;
+        let mut wall_contacts = 0;
+        for _ in 0..300 {
+            let st = step(&mut model, &mut s, 2e-6, DVec3::new(0.0, 0.0, -9.81));
+            rebuilds += st.rebuilt as usize;
+            contacts = st.pair_contacts;
+            wall_contacts = st.wall_contacts;
+        }
+        (s, rebuilds, contacts, wall_contacts)
+    })
+}
+
+/// Asserts that runs `a` and `b` of [`dense_box_run`] (named `what`) covered rebuilds, many
+/// pair contacts and wall contacts, and ended bitwise equal.
+fn assert_dense_runs_equal(
+    a: &(Spheres, usize, usize, usize),
+    b: &(Spheres, usize, usize, usize),
+    what: &str,
+) {
+    let (a, rebuilds, contacts, wall_contacts) = a;
+    let b = &b.0;
+    assert!(*rebuilds >= 2, "test must cover rebuilds, got {rebuilds}");
+    assert!(
+        *contacts > 1000,
+        "test must cover many pair contacts, got {contacts}"
+    );
+    assert!(
+        *wall_contacts > 20,
+        "test must cover wall contacts, got {wall_contacts}"
+    );
+    for (name, x, y) in [
+        ("forces", &a.force, &b.force),
+        ("torques", &a.torque, &b.torque),
+        ("positions", &a.position, &b.position),
+        ("spins", &a.omega, &b.omega),
+    ] {
+        let first = x.iter().zip(y).position(|(p, q)| !bits_equal(&[*p], &[*q]));
+        assert!(
+            x.len() == y.len() && first.is_none(),
+            "{name} differ between {what} (reference: bitwise equal, tolerance 0): {} vs {} entries, first difference at {first:?}: {:?} vs {:?}",
+            x.len(),
+            y.len(),
+            first.map(|k| x[k]),
+            first.map(|k| y[k]),
+        );
+    }
+}
+
 /// A dense mixed-material pack in an open box of planes: 1 and 2 threads give bitwise equal
 /// forces, torques and trajectories over many steps (with rebuilds).
 #[test]
 fn one_and_two_threads_bitwise_equal() {
-    let mats = vec![deck_material(), second_material()];
-    let wall = second_material();
-    let run = |threads: usize| {
-        run_in_pool(threads, || {
-            let mut s = random_pack(3000, 0.03, 1.0e-3, 42);
-            let mut model = ContactModel::new(mats.clone(), open_box(0.03), wall, 2e-4);
-            let excl: Vec<(u64, u64)> = (0..200).map(|k| (s.id[2 * k], s.id[2 * k + 1])).collect();
-            model.set_excluded_pairs(&excl);
-            let mut rebuilds = 0;
-            let mut contacts = 0;
-            let mut wall_contacts = 0;
-            for _ in 0..300 {
-                let st = step(&mut model, &mut s, 2e-6, DVec3::new(0.0, 0.0, -9.81));
-                rebuilds += st.rebuilt as usize;
-                contacts = st.pair_contacts;
-                wall_contacts = st.wall_contacts;
-            }
-            (s, rebuilds, contacts, wall_contacts)
-        })
-    };
-    let (a, rebuilds, contacts, wall_contacts) = run(1);
-    let (b, ..) = run(2);
-    assert!(rebuilds >= 2, "test must cover rebuilds, got {rebuilds}");
-    assert!(
-        contacts > 1000,
-        "test must cover many pair contacts, got {contacts}"
-    );
-    assert!(
-        wall_contacts > 20,
-        "test must cover wall contacts, got {wall_contacts}"
-    );
-    assert!(
-        bits_equal(&a.force, &b.force),
-        "forces differ between 1 and 2 threads"
-    );
-    assert!(
-        bits_equal(&a.torque, &b.torque),
-        "torques differ between 1 and 2 threads"
-    );
-    assert!(
-        bits_equal(&a.position, &b.position),
-        "positions differ between 1 and 2 threads"
-    );
-    assert!(
-        bits_equal(&a.omega, &b.omega),
-        "spins differ between 1 and 2 threads"
-    );
+    let a = dense_box_run(1, SimdLevel::Auto);
+    let b = dense_box_run(2, SimdLevel::Auto);
+    assert_dense_runs_equal(&a, &b, "1 and 2 threads");
+}
+
+/// The same pack with the pair pass at the baseline instruction set (SSE2 on x86-64, the path
+/// of a CPU without AVX2) and at the run-time choice (AVX2 here): bitwise equal trajectories.
+#[test]
+fn baseline_and_dispatched_simd_bitwise_equal() {
+    let a = dense_box_run(1, SimdLevel::Baseline);
+    let b = dense_box_run(1, SimdLevel::Auto);
+    assert_dense_runs_equal(&a, &b, "the baseline and the dispatched instruction set");
 }
 
 /// Forcing a neighbour-list rebuild mid-run carries the histories over: forces and histories
