@@ -223,6 +223,9 @@ struct Plan {
     /// boundary layers so that phase has about equal work per block (its sums are still
     /// added in the second phase, in order).
     pre: Vec<usize>,
+    /// Largest second-member slot of each block's boundary-layer pairs (0 without a layer):
+    /// a later block starting past it gets no reaction from this one.
+    reach: Vec<usize>,
     /// Neighbour-list build the plan was made for.
     build: u64,
 }
@@ -292,10 +295,22 @@ impl Plan {
                 lo
             })
             .collect();
+        let reach = slot
+            .windows(2)
+            .zip(&layer)
+            .map(|(w, &l)| {
+                pj[ps[l] as usize..ps[w[1]] as usize]
+                    .iter()
+                    .map(|&t| t as usize)
+                    .max()
+                    .unwrap_or(0)
+            })
+            .collect();
         Plan {
             slot,
             layer,
             pre,
+            reach,
             build: nl.builds(),
         }
     }
@@ -790,6 +805,8 @@ pub(crate) struct MainTask<'a> {
     wall_hist: &'a mut [Vec<FeatureHistory>],
     buf: &'a mut ActiveBuf,
     earlier: &'a [ActiveBuf],
+    /// [`Plan::reach`] of the earlier blocks.
+    earlier_reach: &'a [usize],
     head: &'a ActiveBuf,
     edge: &'a ActiveBuf,
     edge_stats: ContactStats,
@@ -821,7 +838,10 @@ impl MainTask<'_> {
         sum_f.fill(DVec3::ZERO);
         sum_t.fill(DVec3::ZERO);
         // Reactions from the boundary layers of earlier blocks come first (lower slots).
-        for e in self.earlier {
+        for (e, &reach) in self.earlier.iter().zip(self.earlier_reach) {
+            if reach < s0 {
+                continue;
+            }
             for (a, o) in e.pairs() {
                 let t = a.t as usize;
                 if (s0..s1).contains(&t) {
@@ -1413,6 +1433,7 @@ impl ContactModel {
                 wall_hist,
                 buf,
                 earlier: &edge_buf[..b],
+                earlier_reach: &plan.reach[..b],
                 head: &head_buf[b],
                 edge: &edge_buf[b],
                 edge_stats: edge_stats[b],

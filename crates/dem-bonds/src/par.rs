@@ -65,6 +65,15 @@ pub(crate) fn even_bounds(n: usize, blocks: usize) -> Vec<usize> {
     (0..=blocks).map(|b| n * b / blocks).collect()
 }
 
+/// Adds one to the counter when dropped (also while unwinding).
+struct Count<'a>(&'a std::sync::atomic::AtomicUsize);
+
+impl Drop for Count<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_add(1, std::sync::atomic::Ordering::AcqRel);
+    }
+}
+
 /// `f` applied to every item, one rayon task per item when there are several (results in item
 /// order; each item computes the same either way).
 ///
@@ -89,8 +98,12 @@ where
             .with_max_len(1)
             .map(|item| {
                 started.fetch_add(1, Ordering::AcqRel);
-                let r = f(item);
-                done.fetch_add(1, Ordering::AcqRel);
+                let r = {
+                    // Counted as done even if `f` panics, so the other tasks stop waiting and
+                    // rayon carries the panic to the caller (instead of a hang).
+                    let _done = Count(&done);
+                    f(item)
+                };
                 while done.load(Ordering::Acquire) < started.load(Ordering::Acquire) {
                     std::hint::spin_loop();
                 }
@@ -141,4 +154,54 @@ where
         stop.store(true, Ordering::Release);
     });
     out.expect("f ran in the scope")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A panic in one block reaches the caller (within 20 s) instead of leaving the other
+    /// blocks spinning for it forever.
+    #[test]
+    fn run_blocks_propagates_a_panic() {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(2)
+                .build()
+                .expect("pool");
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                pool.install(|| {
+                    run_blocks(vec![0u32, 1, 2, 3], |k| {
+                        assert_ne!(k, 2, "block 2 fails on purpose");
+                        k
+                    })
+                })
+            }));
+            let _ = tx.send(r.is_err());
+        });
+        let got = rx.recv_timeout(std::time::Duration::from_secs(20));
+        assert_eq!(
+            got,
+            Ok(true),
+            "reference: the panic returned as Err within 20 s; measured: {got:?} (Ok(false): no panic seen, Err: timed out, i.e. hung)"
+        );
+    }
+
+    /// Results come back in item order, each computed once, on 1 and 2 threads.
+    #[test]
+    fn run_blocks_results_in_item_order() {
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
+            let got = pool.install(|| run_blocks((0..7u64).collect(), |k| k * k));
+            let want: Vec<u64> = (0..7).map(|k| k * k).collect();
+            assert_eq!(
+                got, want,
+                "{threads} thread(s): reference {want:?}, measured {got:?}"
+            );
+        }
+    }
 }
