@@ -97,13 +97,15 @@ fn main() {
                 .expect("pool");
             let mut sys = settled.clone();
             let mut cs = (0, 0);
+            let mut rebuilds = 0u64;
             let mut t: Vec<f64> = pool.install(|| {
                 sys.advance(200).expect("warm-up");
                 cs = ctx_switches();
                 let r = (0..steps)
                     .map(|_| {
                         let t0 = std::time::Instant::now();
-                        sys.step().expect("step");
+                        let st = sys.step().expect("step");
+                        rebuilds += st.contacts.is_some_and(|c| c.rebuilt) as u64;
                         t0.elapsed().as_secs_f64() * 1e6
                     })
                     .collect::<Vec<f64>>();
@@ -112,7 +114,7 @@ fn main() {
                 r
             });
             println!(
-                "context switches per step: voluntary {:.2}, involuntary {:.2}",
+                "context switches per step: voluntary {:.2}, involuntary {:.2}; {rebuilds} list rebuilds in {steps} steps",
                 cs.0 as f64 / steps as f64,
                 cs.1 as f64 / steps as f64
             );

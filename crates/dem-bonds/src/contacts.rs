@@ -5,8 +5,9 @@
 //!
 //! # One evaluation ([`ContactModel::accumulate`])
 //!
-//! 1. Rebuild the [`NeighborList`] if any sphere moved more than skin/2 (or the sphere set, an
-//!    id or a radius changed), carrying the histories over.
+//! 1. Rebuild the [`NeighborList`] if the two largest displacements add up to more than the
+//!    skin (its "Rebuild criterion"), or the sphere set, an id or a radius changed, carrying
+//!    the histories over.
 //! 2. Pack the kinematics of every sphere in the list's *slot* (cell, then id) order into one
 //!    row per sphere, so the pair pass reads neighbouring memory.
 //! 3. Pair pass, in chunks of slots: collect the touching candidates (branch-free), evaluate
@@ -62,7 +63,7 @@
 
 mod kernel;
 
-use crate::neighbor::NeighborList;
+use crate::neighbor::{NeighborList, TopTwo};
 use crate::par;
 use crate::spheres::{SphereId, Spheres};
 use contact_hertz::{
@@ -930,28 +931,25 @@ pub(crate) struct PackBlock<'a> {
     rows: &'a mut [kernel::Row],
     xr: &'a mut [kernel::Sphere4],
     reference: &'a [DVec3],
-    lim: f64,
+    /// The block's two largest displacements from the reference positions so far.
+    top: TopTwo,
+    skin: f64,
 }
 
 impl PackBlock<'_> {
-    /// Packs the sphere at block position `i`; true when it moved more than skin/2 from its
-    /// reference position (or the position is not finite), i.e. the list must be rebuilt.
+    /// Packs the sphere at block position `i` and notes its displacement from its reference
+    /// position (for [`PackBlock::moved`]).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn set(
-        &mut self,
-        i: usize,
-        x: DVec3,
-        v: DVec3,
-        w: DVec3,
-        r: f64,
-        m: f64,
-        mat: u32,
-    ) -> bool {
+    pub(crate) fn set(&mut self, i: usize, x: DVec3, v: DVec3, w: DVec3, r: f64, m: f64, mat: u32) {
         self.xr[i] = kernel::Sphere4 { x, r };
         self.rows[i] = kernel::Row { x, v, w, r, m, mat };
-        let d2 = (x - self.reference[i]).length_squared();
-        d2 > self.lim || d2.is_nan()
+        self.top.push((x - self.reference[i]).length_squared());
+    }
+
+    /// The two largest displacements of the block's packed spheres and the list's skin.
+    pub(crate) fn moved(&self) -> (TopTwo, f64) {
+        (self.top, self.skin)
     }
 }
 
@@ -1345,7 +1343,7 @@ impl ContactModel {
         let n = self.neighbor.len();
         self.rows.resize(n, kernel::Row::default());
         self.xr.resize(n, kernel::Sphere4::default());
-        let lim = self.neighbor.half_skin_squared();
+        let skin = self.neighbor.skin();
         let reference = self.neighbor.reference_positions();
         let bounds = &self.plan.slot;
         par::split_mut(&mut self.rows[..n], bounds)
@@ -1356,7 +1354,8 @@ impl ContactModel {
                 rows,
                 xr,
                 reference: &reference[bounds[b]..bounds[b + 1]],
-                lim,
+                top: TopTwo::default(),
+                skin,
             })
             .collect()
     }

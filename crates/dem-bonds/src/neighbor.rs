@@ -23,10 +23,16 @@
 //!
 //! # Rebuild criterion
 //!
-//! The list stays valid while no sphere has moved more than `skin / 2` since the build (then no
-//! pair can have approached by more than `skin`, and no sphere can have approached a static wall
-//! by more than `skin / 2`); [`NeighborList::needs_rebuild`] also asks for a rebuild when the
-//! sphere set, an id or a radius changed.
+//! The list stays valid while the two largest displacements since the build add up to at most
+//! `skin`: `|Δx₁| + |Δx₂| ≤ skin`. A pair missing from the list was farther apart than
+//! `r_a + r_b + skin` at the build and has approached by at most `|Δx_a| + |Δx_b|`, so it cannot
+//! touch; a sphere has moved at most `|Δx₁| ≤ skin` towards a static wall that was farther than
+//! `r + skin`. This is the exact bound of which the usual "any sphere moved more than
+//! `skin / 2`" (LAMMPS' and LIGGGHTS' `neigh_modify check yes`) is the special case of two
+//! equal largest displacements: in a settled bed, where a few rattlers move much faster than
+//! the rest, it rebuilds about half as often, with the same contacts.
+//! [`NeighborList::needs_rebuild`] also asks for a rebuild when the sphere set, an id or a
+//! radius changed.
 
 use crate::spheres::SphereId;
 use geometry::{Geometry, SurfaceContact};
@@ -190,8 +196,9 @@ impl NeighborList {
     }
 
     /// True when the list must be rebuilt before use: never built, invalidated, the number of
-    /// spheres, an id or a radius changed, or some sphere moved more than `skin / 2` since the
-    /// last build.
+    /// spheres, an id or a radius changed, or the two largest displacements since the last build
+    /// add up to more than the skin (module docs, "Rebuild criterion"; a non-finite position
+    /// counts as an infinite displacement).
     pub fn needs_rebuild(&self, position: &[DVec3], radius: &[f64], id: &[SphereId]) -> bool {
         if !self.valid
             || position.len() != self.ref_position.len()
@@ -208,23 +215,24 @@ impl NeighborList {
         {
             return true;
         }
-        let half = 0.5 * self.skin;
-        let lim = half * half;
         const CHUNK: usize = 2048;
-        let moved = |(x, x0): (&[DVec3], &[DVec3])| {
-            x.iter().zip(x0).any(|(a, b)| {
-                let d2 = (*a - *b).length_squared();
-                d2 > lim || d2.is_nan()
-            })
+        let top = |(x, x0): (&[DVec3], &[DVec3])| {
+            let mut t = TopTwo::default();
+            for (a, b) in x.iter().zip(x0) {
+                t.push((*a - *b).length_squared());
+            }
+            t
         };
-        if position.len() > 2 * CHUNK && rayon::current_num_threads() > 1 {
+        let t = if position.len() > 2 * CHUNK && rayon::current_num_threads() > 1 {
             position
                 .par_chunks(CHUNK)
                 .zip(self.ref_position.par_chunks(CHUNK))
-                .any(moved)
+                .map(top)
+                .reduce(TopTwo::default, TopTwo::merge)
         } else {
-            moved((position, &self.ref_position))
-        }
+            top((position, &self.ref_position))
+        };
+        t.exceeds(self.skin)
     }
 
     /// Rebuilds the list from the current state (O(N) expected for bounded density).
@@ -259,12 +267,6 @@ impl NeighborList {
     /// Positions at the last build (the rebuild criterion's reference), by storage index.
     pub fn reference_positions(&self) -> &[DVec3] {
         &self.ref_position
-    }
-
-    /// Squared rebuild displacement `(skin/2)²`: the list stays valid while every sphere is
-    /// within this of its reference position ([`NeighborList::needs_rebuild`]).
-    pub fn half_skin_squared(&self) -> f64 {
-        0.25 * self.skin * self.skin
     }
 
     /// Tells the list that the caller permuted its sphere storage into the list's slot order
@@ -568,6 +570,44 @@ impl NeighborList {
             }
             self.wall_index.extend_from_slice(ws);
         }
+    }
+}
+
+/// The two largest squared displacements of a set of spheres (NaN counted as +∞), for the
+/// rebuild criterion (module docs).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct TopTwo {
+    /// Largest squared displacement.
+    first: f64,
+    /// Second largest.
+    second: f64,
+}
+
+impl TopTwo {
+    /// Adds one squared displacement.
+    #[inline(always)]
+    pub(crate) fn push(&mut self, d2: f64) {
+        let d2 = if d2.is_nan() { f64::INFINITY } else { d2 };
+        if d2 > self.second {
+            if d2 > self.first {
+                self.second = self.first;
+                self.first = d2;
+            } else {
+                self.second = d2;
+            }
+        }
+    }
+
+    /// The two largest of both sets.
+    pub(crate) fn merge(mut self, other: TopTwo) -> TopTwo {
+        self.push(other.first);
+        self.push(other.second);
+        self
+    }
+
+    /// True when `|Δx₁| + |Δx₂| > skin`: the list built before these moves may miss a contact.
+    pub(crate) fn exceeds(&self, skin: f64) -> bool {
+        self.first.sqrt() + self.second.sqrt() > skin
     }
 }
 

@@ -56,6 +56,7 @@ use crate::bonds::{Bond, BondEnd, BondLoads, BondParams, BondState, EndMass, eva
 use crate::contacts::{ContactModel, ContactStats, EdgeTask, MainTask, PackBlock};
 use crate::error::{DemError, ForceChannel, Owner, fmt_vec};
 use crate::material::{RodMaterial, validate_contact_material};
+use crate::neighbor::TopTwo;
 use crate::par;
 use crate::rod::{FreeSphereSpec, RodSpec, sample_centreline};
 use crate::spheres::{Cycles, Fixity, NewSphere, SphereId, Spheres, gather};
@@ -987,8 +988,8 @@ impl DemSystem {
         let blocks = self.blocks_wanted();
         let (bounds, sorted) = self.block_bounds(blocks);
         let moved = self.drift(dt, &bounds, sorted);
-        // A sphere moved past skin/2, or the storage is not in slot order yet (first step after
-        // a reorder or a restored state): rebuild, re-sort, repack.
+        // Two spheres may have closed the skin, or the storage is not in slot order yet (first
+        // step after a reorder or a restored state): rebuild, re-sort, repack.
         let rebuilt = (!sorted || moved) && {
             if blocks > 1 {
                 par::with_workers_awake(|| self.refresh_contacts(blocks))
@@ -1009,8 +1010,8 @@ impl DemSystem {
     }
 
     /// Phase 1 of a step, per block: half kick, drift, orientation update, and (storage in
-    /// slot order) the contact rows with the rebuild test; true when some sphere moved more
-    /// than skin/2 since the last list build.
+    /// slot order) the contact rows with the rebuild test; true when the two largest
+    /// displacements since the last list build add up to more than the skin.
     fn drift(&mut self, dt: f64, bounds: &[usize], sorted: bool) -> bool {
         let s = &mut self.spheres;
         let (force, torque, kick, fixity) = (&s.force, &s.torque, &self.kick, &s.fixity);
@@ -1038,7 +1039,6 @@ impl DemSystem {
             let (force, torque) = (&force[r.clone()], &torque[r.clone()]);
             let (kick, fixity) = (&kick[r.clone()], &fixity[r.clone()]);
             let (radius, mass, material) = (&radius[r.clone()], &mass[r.clone()], &material[r]);
-            let mut moved = false;
             for i in 0..n {
                 let fx = fixity[i];
                 let [hv, hw] = kick[i];
@@ -1053,12 +1053,19 @@ impl DemSystem {
                     q[i] = (rotation(w[i] * dt) * q[i]).normalize();
                 }
                 if let Some(p) = pack.as_mut() {
-                    moved |= p.set(i, x[i], v[i], w[i], radius[i], mass[i], material[i]);
+                    p.set(i, x[i], v[i], w[i], radius[i], mass[i], material[i]);
                 }
             }
-            moved
+            pack.map(|p| p.moved())
         });
-        moved.into_iter().any(|m| m)
+        // The blocks' largest displacements merged in block order (a maximum: the same for
+        // any split).
+        let mut skin = 0.0;
+        let top = moved.into_iter().flatten().fold(None, |acc, (t, s)| {
+            skin = s;
+            Some(acc.map_or(t, |a: TopTwo| a.merge(t)))
+        });
+        top.is_some_and(|t| t.exceeds(skin))
     }
 
     /// Phases 2 and 3 of a step (or the initial evaluation with `kick` false): bond loads and

@@ -132,8 +132,9 @@ proptest! {
     }
 }
 
-/// The rebuild criterion: nothing moved → valid; a move just under skin/2 → valid; just over →
-/// rebuild; id, radius or count changes → rebuild.
+/// The rebuild criterion `|Δx₁| + |Δx₂| ≤ skin`: nothing moved → valid; one sphere just under
+/// a full skin → valid, just over → rebuild; two spheres just under skin/2 each → valid, just
+/// over → rebuild; a non-finite position → rebuild; id, radius or count changes → rebuild.
 #[test]
 fn rebuild_criterion() {
     let (x, r, id) = random_pack(300, 7, 0.05, 1e-3, 1e-3);
@@ -148,17 +149,30 @@ fn rebuild_criterion() {
         !nl.needs_rebuild(&x, &r, &id),
         "unchanged state must not rebuild"
     );
+    let moved = |moves: &[(usize, f64)]| {
+        let mut y = x.clone();
+        for &(k, d) in moves {
+            y[k].z += d * skin;
+        }
+        nl.needs_rebuild(&y, &r, &id)
+    };
+    for (moves, want) in [
+        (vec![(123, 0.999)], false),
+        (vec![(123, 1.001)], true),
+        (vec![(123, 0.499), (7, -0.499)], false),
+        (vec![(123, 0.501), (7, -0.501)], true),
+        (vec![(123, 0.7), (7, 0.2), (200, 0.09)], false),
+        (vec![(123, 0.7), (7, 0.2), (200, 0.31)], true),
+    ] {
+        assert_eq!(
+            moved(&moves),
+            want,
+            "moves (sphere, fraction of the skin) {moves:?}: reference rebuild = {want} (|Δx₁| + |Δx₂| vs skin)"
+        );
+    }
     let mut y = x.clone();
-    y[123].z += 0.499 * skin;
-    assert!(
-        !nl.needs_rebuild(&y, &r, &id),
-        "move 0.499 skin must not rebuild"
-    );
-    y[123].z += 0.002 * skin;
-    assert!(
-        nl.needs_rebuild(&y, &r, &id),
-        "move 0.501 skin must rebuild"
-    );
+    y[42].x = f64::NAN;
+    assert!(nl.needs_rebuild(&y, &r, &id), "a NaN position must rebuild");
     let mut r2 = r.clone();
     r2[5] *= 1.01;
     assert!(nl.needs_rebuild(&x, &r2, &id), "radius change must rebuild");
@@ -207,5 +221,105 @@ fn list_complete_until_rebuild() {
     assert!(
         touching > 50,
         "test pack too sparse: {touching} touching pairs"
+    );
+}
+
+/// The list built before the moves stays complete up to the criterion's bound: one sphere
+/// moves 0.99 skin straight at the nearest sphere it is not listed with and that one 0.009
+/// skin back at it (sum 0.999 skin: no rebuild asked), every other sphere up to 0.009 skin at
+/// random, and one sphere 0.99 skin down into the floor. Every touching pair is listed, and
+/// every sphere touching the floor has it as a candidate.
+#[test]
+fn list_complete_up_to_the_two_largest_displacements() {
+    let (mut x, r, id) = random_pack(1500, 3, 0.05, 1e-3, 1.5e-3);
+    let skin = 6e-4;
+    // Sphere 0 sits 0.6 skin above the floor z = 0 (a candidate; it will touch after its move).
+    x[0] = DVec3::new(0.025, 0.025, r[0] + 0.6 * skin);
+    let floor = Geometry {
+        walls: vec![geometry::Wall::new(
+            "floor",
+            geometry::Shape::Plane {
+                point: DVec3::ZERO,
+                normal: DVec3::Z,
+            },
+        )],
+    };
+    let mut nl = NeighborList::new(skin);
+    nl.build(&x, &r, &id, &floor);
+    let listed = check_structure(&nl, x.len());
+    // The unlisted pair with the smallest gap (sphere 0 aside): moved at each other.
+    let mut best: Option<(f64, usize, usize)> = None;
+    for a in 1..x.len() {
+        for b in a + 1..x.len() {
+            let gap = (x[a] - x[b]).length() - r[a] - r[b];
+            if !listed.contains(&(a as u32, b as u32)) && best.is_none_or(|g| gap < g.0) {
+                best = Some((gap, a, b));
+            }
+        }
+    }
+    let (gap, a, b) = best.expect("some pair is not listed");
+    assert!(
+        gap > skin && gap < 1.2 * skin,
+        "test set-up: nearest unlisted gap {gap:e} m should be just over the skin {skin:e} m"
+    );
+    let (dx, _, _) = random_pack(x.len(), 11, 1.0, 0.0, 0.0);
+    let mut y: Vec<DVec3> = x
+        .iter()
+        .zip(&dx)
+        .map(|(p, d)| *p + (*d - DVec3::splat(0.5)).normalize_or_zero() * 0.009 * skin)
+        .collect();
+    let u = (x[b] - x[a]).normalize();
+    y[a] = x[a] + u * (0.99 * skin);
+    y[b] = x[b] - u * (0.009 * skin);
+    assert!(
+        !nl.needs_rebuild(&y, &r, &id),
+        "largest displacements 0.99 + 0.009 skin must not ask for a rebuild"
+    );
+    let closed = (y[a] - y[b]).length() - r[a] - r[b];
+    assert!(
+        closed < gap - 0.99 * skin,
+        "test set-up: the pair's gap should have closed by 0.999 skin ({gap:e} → {closed:e} m)"
+    );
+    let mut touching = 0;
+    for p in 0..y.len() {
+        for q in p + 1..y.len() {
+            if (y[p] - y[q]).length() < r[p] + r[q] {
+                touching += 1;
+                assert!(
+                    listed.contains(&(p as u32, q as u32)),
+                    "touching pair {p}-{q} missing before rebuild (gap {:e} m)",
+                    (y[p] - y[q]).length() - r[p] - r[q]
+                );
+            }
+        }
+    }
+    assert!(
+        touching > 20,
+        "test pack too sparse: {touching} touching pairs"
+    );
+    // Now the wall move instead of the pair move.
+    let mut y = x.clone();
+    y[0].z -= 0.99 * skin;
+    assert!(
+        !nl.needs_rebuild(&y, &r, &id),
+        "0.99 skin alone must not rebuild"
+    );
+    let mut on_floor = 0;
+    for k in 0..y.len() {
+        if y[k].z < r[k] {
+            on_floor += 1;
+            let s = nl.slot_of()[k] as usize;
+            let ws = nl.wall_start();
+            let cands = &nl.wall_candidates()[ws[s] as usize..ws[s + 1] as usize];
+            assert!(
+                cands.contains(&0),
+                "sphere {k} touches the floor (overlap {:e} m) but the floor is not its candidate",
+                r[k] - y[k].z
+            );
+        }
+    }
+    assert!(
+        on_floor >= 1,
+        "sphere 0 must touch the floor after its move"
     );
 }
