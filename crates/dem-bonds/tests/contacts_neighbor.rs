@@ -69,6 +69,25 @@ fn check_structure(nl: &NeighborList, n: usize) -> BTreeSet<(u32, u32)> {
     set
 }
 
+/// Asserts that every touching pair at positions `y` (brute force) is in `listed` (the list
+/// built before the moves); returns the number of touching pairs.
+fn assert_touching_listed(y: &[DVec3], r: &[f64], listed: &BTreeSet<(u32, u32)>) -> usize {
+    let mut touching = 0;
+    for p in 0..y.len() {
+        for q in p + 1..y.len() {
+            let gap = (y[p] - y[q]).length() - r[p] - r[q];
+            if gap < 0.0 {
+                touching += 1;
+                assert!(
+                    listed.contains(&(p as u32, q as u32)),
+                    "touching pair {p}-{q} (gap {gap:e} m, reference: listed) missing before rebuild"
+                );
+            }
+        }
+    }
+    touching
+}
+
 fn random_pack(
     n: usize,
     seed: u64,
@@ -206,18 +225,7 @@ fn list_complete_until_rebuild() {
         .map(|(p, d)| *p + (*d - DVec3::splat(0.5)).normalize_or_zero() * 0.499 * skin * 0.5)
         .collect();
     assert!(!nl.needs_rebuild(&y, &r, &id));
-    let mut touching = 0;
-    for a in 0..y.len() {
-        for b in a + 1..y.len() {
-            if (y[a] - y[b]).length() < r[a] + r[b] {
-                touching += 1;
-                assert!(
-                    listed.contains(&(a as u32, b as u32)),
-                    "touching pair {a}-{b} missing before rebuild"
-                );
-            }
-        }
-    }
+    let touching = assert_touching_listed(&y, &r, &listed);
     assert!(
         touching > 50,
         "test pack too sparse: {touching} touching pairs"
@@ -280,19 +288,7 @@ fn list_complete_up_to_the_two_largest_displacements() {
         closed < gap - 0.99 * skin,
         "test set-up: the pair's gap should have closed by 0.999 skin ({gap:e} → {closed:e} m)"
     );
-    let mut touching = 0;
-    for p in 0..y.len() {
-        for q in p + 1..y.len() {
-            if (y[p] - y[q]).length() < r[p] + r[q] {
-                touching += 1;
-                assert!(
-                    listed.contains(&(p as u32, q as u32)),
-                    "touching pair {p}-{q} missing before rebuild (gap {:e} m)",
-                    (y[p] - y[q]).length() - r[p] - r[q]
-                );
-            }
-        }
-    }
+    let touching = assert_touching_listed(&y, &r, &listed);
     assert!(
         touching > 20,
         "test pack too sparse: {touching} touching pairs"
