@@ -31,6 +31,18 @@ fn median_range(v: &mut [f64]) -> (f64, f64, f64) {
     (med, v[0], v[n - 1])
 }
 
+/// Interquartile range of `v` relative to its median (nearest-rank quartiles; `v` not empty).
+fn relative_iqr(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    (q(0.75) - q(0.25)) / q(0.5)
+}
+
+/// A 2-thread interquartile spread above this marks the host as noisy (a quiet host gives a
+/// few per cent; a run with one vCPU slowed by its neighbours tens of per cent).
+const NOISY_SPREAD: f64 = 0.10;
+
 fn dem(root: &Path) -> anyhow::Result<()> {
     let n = 8000;
     println!(
@@ -90,6 +102,19 @@ fn dem(root: &Path) -> anyhow::Result<()> {
         "  rodflow 2-thread speed-up: {ratio_med:.2}× (median of the {ROUNDS} rounds' ratios; range {ratio_lo:.2}–{ratio_hi:.2}×; ratio of the medians {:.2}×)",
         rates[1] / rates[0]
     );
+    let (spread_1, spread_2) = (relative_iqr(&samples[0]), relative_iqr(&samples[1]));
+    println!(
+        "  host noise check: interquartile spread of the runs {:.1} % on 1 thread, {:.1} % on 2 threads",
+        100.0 * spread_1,
+        100.0 * spread_2
+    );
+    if spread_2 > NOISY_SPREAD {
+        println!(
+            "  warning: the host was noisy during these runs (2-thread spread {:.0} % > {:.0} %): the speed-up above reflects the host, not the code; run `cargo xtask bench dem` again on a quiet machine",
+            100.0 * spread_2,
+            100.0 * NOISY_SPREAD
+        );
+    }
     if anchors::on_path("liggghts") {
         // LIGGGHTS is timed REPEATS times too; the run with the median rate is reported.
         let runs: anyhow::Result<Vec<anchors::LiggghtsTiming>> = (0..REPEATS)
