@@ -31,17 +31,17 @@ fn median_range(v: &mut [f64]) -> (f64, f64, f64) {
     (med, v[0], v[n - 1])
 }
 
-/// Interquartile range of `v` relative to its median (nearest-rank quartiles; `v` not empty).
-fn relative_iqr(v: &[f64]) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(f64::total_cmp);
-    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
-    (q(0.75) - q(0.25)) / q(0.5)
+/// Median run time over the best run's (`rates` in runs per second, not empty): how far the
+/// typical run was slowed by something other than the code.
+fn median_over_best(rates: &[f64]) -> f64 {
+    let mut v = rates.to_vec();
+    let (med, _, best) = median_range(&mut v);
+    best / med
 }
 
-/// A 2-thread interquartile spread above this marks the host as noisy (a quiet host gives a
-/// few per cent; a run with one vCPU slowed by its neighbours tens of per cent).
-const NOISY_SPREAD: f64 = 0.10;
+/// A median run this much slower than the best run marks the host as noisy: more than half
+/// the runs were slowed (a quiet host gives ≤ 1.10 on this deck).
+const NOISY_MEDIAN_OVER_BEST: f64 = 1.15;
 
 fn dem(root: &Path) -> anyhow::Result<()> {
     let n = 8000;
@@ -102,17 +102,13 @@ fn dem(root: &Path) -> anyhow::Result<()> {
         "  rodflow 2-thread speed-up: {ratio_med:.2}× (median of the {ROUNDS} rounds' ratios; range {ratio_lo:.2}–{ratio_hi:.2}×; ratio of the medians {:.2}×)",
         rates[1] / rates[0]
     );
-    let (spread_1, spread_2) = (relative_iqr(&samples[0]), relative_iqr(&samples[1]));
+    let (noise_1, noise_2) = (median_over_best(&samples[0]), median_over_best(&samples[1]));
     println!(
-        "  host noise check: interquartile spread of the runs {:.1} % on 1 thread, {:.1} % on 2 threads",
-        100.0 * spread_1,
-        100.0 * spread_2
+        "  host noise check: median run / best run {noise_1:.2} on 1 thread, {noise_2:.2} on 2 threads (quiet host ≤ 1.10)"
     );
-    if spread_2 > NOISY_SPREAD {
+    if noise_1.max(noise_2) > NOISY_MEDIAN_OVER_BEST {
         println!(
-            "  warning: the host was noisy during these runs (2-thread spread {:.0} % > {:.0} %): the speed-up above reflects the host, not the code; run `cargo xtask bench dem` again on a quiet machine",
-            100.0 * spread_2,
-            100.0 * NOISY_SPREAD
+            "  warning: the host was noisy during these runs (median / best > {NOISY_MEDIAN_OVER_BEST:.2}: most runs were slowed by something other than the code, and a 2-thread run, which needs both vCPUs at once, more than a 1-thread one); run `cargo xtask bench dem` again on a quiet machine"
         );
     }
     if anchors::on_path("liggghts") {
