@@ -356,6 +356,34 @@ fn rebuild_blocks(ps: &[u32]) -> (Vec<usize>, Vec<usize>) {
     (slots, pairs)
 }
 
+/// Sets `out[q] = v` for every pair `q` of the list for which `f(a, b)` gives `Some(v)`, `a` and
+/// `b` the storage indices of its first and second member; in parallel over slot blocks
+/// ([`rebuild_blocks`]), each entry from the same inputs either way.
+fn fill_pairs<T, F>(nl: &NeighborList, out: &mut [T], f: F)
+where
+    T: Send,
+    F: Fn(usize, usize) -> Option<T> + Sync,
+{
+    let order = nl.order();
+    let ps = nl.pair_start();
+    let pj = nl.pair_second_slot();
+    let (slot_bounds, pair_bounds) = rebuild_blocks(ps);
+    par::split_mut(out, &pair_bounds)
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(k, out)| {
+            let q0 = pair_bounds[k];
+            for s in slot_bounds[k]..slot_bounds[k + 1] {
+                let a = order[s] as usize;
+                for q in ps[s] as usize..ps[s + 1] as usize {
+                    if let Some(v) = f(a, order[pj[q] as usize] as usize) {
+                        out[q - q0] = v;
+                    }
+                }
+            }
+        });
+}
+
 /// Slots per chunk of the pair pass (the chunk's active contacts stay in L1/L2).
 const CHUNK_SLOTS: usize = 256;
 
@@ -1602,30 +1630,16 @@ impl ContactModel {
             // Each new pair takes the non-zero old history of the same two spheres (old slots
             // are the storage indices), with the sign flipped when the new list orders them
             // the other way round. Gathered per new pair, in parallel over blocks of slots.
-            let order = self.neighbor.order();
-            let ps = self.neighbor.pair_start();
-            let pj = self.neighbor.pair_second_slot();
-            let (slot_bounds, pair_bounds) = rebuild_blocks(ps);
-            par::split_mut(&mut self.shear, &pair_bounds)
-                .into_par_iter()
-                .enumerate()
-                .for_each(|(b, shear)| {
-                    let q0 = pair_bounds[b];
-                    for f in slot_bounds[b]..slot_bounds[b + 1] {
-                        let a = order[f] as usize;
-                        for q in ps[f] as usize..ps[f + 1] as usize {
-                            let b = order[pj[q] as usize] as usize;
-                            let (lo, hi, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
-                            let (p0, p1) = (old_ps[lo] as usize, old_ps[lo + 1] as usize);
-                            if let Some(p) = old_pj[p0..p1].iter().position(|&t| t as usize == hi) {
-                                let sh = old_shear[p0 + p];
-                                if sh.to_array().iter().any(|c| c.to_bits() != 0) {
-                                    shear[q - q0] = sh * sign;
-                                }
-                            }
-                        }
-                    }
-                });
+            fill_pairs(&self.neighbor, &mut self.shear, |a, b| {
+                let (lo, hi, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
+                let (p0, p1) = (old_ps[lo] as usize, old_ps[lo + 1] as usize);
+                let p = old_pj[p0..p1].iter().position(|&t| t as usize == hi)?;
+                let sh = old_shear[p0 + p];
+                sh.to_array()
+                    .iter()
+                    .any(|c| c.to_bits() != 0)
+                    .then(|| sh * sign)
+            });
         }
         if !carry.is_empty() {
             let mut start = vec![0u32; n + 1];
@@ -1704,26 +1718,15 @@ impl ContactModel {
         for (s, m) in self.slot_mass.iter_mut().enumerate() {
             *m = spheres.mass[order[s] as usize];
         }
-        let ps = self.neighbor.pair_start();
-        let pj = self.neighbor.pair_second_slot();
         self.pair_const.clear();
         self.pair_const
-            .resize(pj.len(), kernel::PairConst::default());
-        let (slot_bounds, pair_bounds) = rebuild_blocks(ps);
+            .resize(self.neighbor.pair_count(), kernel::PairConst::default());
         let (radius, mass) = (&spheres.radius, &spheres.mass);
-        par::split_mut(&mut self.pair_const, &pair_bounds)
-            .into_par_iter()
-            .enumerate()
-            .for_each(|(b, pc)| {
-                let q0 = pair_bounds[b];
-                for s in slot_bounds[b]..slot_bounds[b + 1] {
-                    let a = order[s] as usize;
-                    for q in ps[s] as usize..ps[s + 1] as usize {
-                        let t = order[pj[q] as usize] as usize;
-                        pc[q - q0] = kernel::PairConst::new(radius[a], radius[t], mass[a], mass[t]);
-                    }
-                }
-            });
+        fill_pairs(&self.neighbor, &mut self.pair_const, |a, t| {
+            Some(kernel::PairConst::new(
+                radius[a], radius[t], mass[a], mass[t],
+            ))
+        });
     }
 
     /// The complete restartable state: neighbour-list reference and all non-zero histories,
