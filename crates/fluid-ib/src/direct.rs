@@ -96,21 +96,8 @@ impl DirectCholesky {
             }
             col_ptr.push(row_idx.len());
         }
-        let (symbolic, mem) = Self::analyse(n, &col_ptr, &row_idx)?;
-        let mut s = Self {
-            n,
-            values: vec![0.0; row_idx.len()],
-            col_ptr,
-            row_idx,
-            diag_slot,
-            link_slot,
-            l_values: vec![0.0; symbolic.len_val()],
-            symbolic,
-            mem,
-            pinned,
-            factored: false,
-            factorisations: 0,
-        };
+        let values = vec![0.0; row_idx.len()];
+        let mut s = Self::analysed(col_ptr, row_idx, values, diag_slot, link_slot, pinned)?;
         s.factor(a)?;
         Ok(s)
     }
@@ -172,23 +159,38 @@ impl DirectCholesky {
             }
             col_ptr.push(row_idx.len());
         }
+        let no_links = [Vec::new(), Vec::new(), Vec::new()];
+        let mut s = Self::analysed(col_ptr, row_idx, values, diag_slot, no_links, pinned)?;
+        s.factor_values()?;
+        Ok(s)
+    }
+
+    /// The solver for an upper-triangular CSC pattern (`pinned.len()` unknowns) with its
+    /// symbolic analysis done and nothing factorised yet.
+    fn analysed(
+        col_ptr: Vec<usize>,
+        row_idx: Vec<usize>,
+        values: Vec<f64>,
+        diag_slot: Vec<usize>,
+        link_slot: [Vec<usize>; 3],
+        pinned: Vec<bool>,
+    ) -> Result<Self> {
+        let n = pinned.len();
         let (symbolic, mem) = Self::analyse(n, &col_ptr, &row_idx)?;
-        let mut s = Self {
+        Ok(Self {
             n,
             values,
             col_ptr,
             row_idx,
             diag_slot,
-            link_slot: [Vec::new(), Vec::new(), Vec::new()],
+            link_slot,
             l_values: vec![0.0; symbolic.len_val()],
             symbolic,
             mem,
             pinned,
             factored: false,
             factorisations: 0,
-        };
-        s.factor_values()?;
-        Ok(s)
+        })
     }
 
     /// Symbolic analysis of an upper-triangular CSC pattern and the reusable workspace.
