@@ -20,6 +20,10 @@
 //!
 //! External loads are held constant over a step: [`DemSystem::set_external_loads`] updates
 //! the stored total force at once, so both half kicks of the next step use the new loads.
+//! An implicit linear drag ([`DemSystem::set_external_drag`]) turns each half kick into the
+//! exact solution of `m dv/dt = F − c v` over Δt/2 with `F` held, `v ← e v + φ F`
+//! (`e = exp(−cΔt/2m)`, `φ = (1 − e)/c`): a fluid load linearised in the sphere velocity
+//! stays stable however small the particle response time `m/c` is against Δt.
 //!
 //! # Storage order
 //!
@@ -515,6 +519,16 @@ fn validate_config(c: &DemConfig) -> Result<(), DemError> {
     Ok(())
 }
 
+/// The exact half kick under a linear drag `c` for mass (or inertia) `m` over `h`: `(e, φ)`
+/// with `v(h) = e v(0) + φ F` for `m dv/dt = F − c v`, `F` constant; `(1, h/m)` for `c = 0`.
+fn drag_half_kick(c: f64, m: f64, h: f64) -> (f64, f64) {
+    if c == 0.0 {
+        return (1.0, h / m);
+    }
+    let x = c * h / m;
+    ((-x).exp(), -(-x).exp_m1() / c)
+}
+
 /// The bonded-sphere DEM system.
 #[derive(Debug, Clone)]
 pub struct DemSystem {
@@ -534,6 +548,12 @@ pub struct DemSystem {
     /// Per sphere `[Δt/(2m), Δt/(2I)]`, the half-kick factors (bitwise the quotients the kick
     /// would form; mass, inertia and Δt never change after construction).
     kick: Vec<[f64; 2]>,
+    /// Per sphere the implicit linear drag of [`DemSystem::set_external_drag`]:
+    /// `[c_v, c_ω]` (empty when no drag was ever set).
+    drag: Vec<[f64; 2]>,
+    /// Per sphere the exact half kick under that drag, `[e_v, φ_v, e_ω, φ_ω]` with
+    /// `v ← e_v v + φ_v F` (module docs, "External loads"); empty without drag.
+    drag_kick: Vec<[f64; 4]>,
     /// Per sphere `m g`.
     weight: Vec<DVec3>,
     last_contacts: Option<ContactStats>,
@@ -624,6 +644,8 @@ impl DemSystem {
             contact_force: vec![DVec3::ZERO; n],
             contact_torque: vec![DVec3::ZERO; n],
             kick: Vec::new(),
+            drag: Vec::new(),
+            drag_kick: Vec::new(),
             weight: Vec::new(),
             last_contacts: None,
             report,
@@ -748,6 +770,54 @@ impl DemSystem {
         Ok(())
     }
 
+    /// Sets an implicit linear drag per sphere (indexed like [`DemSystem::spheres`]): from now
+    /// on the total force is `F − c_v v` and the torque `T − c_ω ω`, with `F`, `T` the sums of
+    /// the module docs, integrated exactly over each half kick (`v ← e v + φ F`,
+    /// `e = exp(−c Δt/2m)`, `φ = (1 − e)/c`), so a drag of any strength is stable. This is how a
+    /// coupler holds the fluid's loads linearised in the sphere velocity across DEM substeps,
+    /// `F_f(v) = F_n − C (v − v_n)` (DESIGN §1): pass `F_n + C v_n` as the external force and
+    /// `C` here. A zero coefficient gives the plain kick bit for bit. Coefficients are in
+    /// kg/s and kg m²/s, finite and ≥ 0.
+    pub fn set_external_drag(
+        &mut self,
+        translational: &[f64],
+        rotational: &[f64],
+    ) -> Result<(), DemError> {
+        let n = self.spheres.len();
+        for (name, v) in [
+            ("external_drag.translational", translational),
+            ("external_drag.rotational", rotational),
+        ] {
+            if v.len() != n {
+                return Err(DemError::InvalidInput {
+                    field: format!("{name}.len()"),
+                    value: v.len().to_string(),
+                    reason: format!("must equal the number of spheres {n}"),
+                });
+            }
+            if let Some(k) = v.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(DemError::InvalidInput {
+                    field: format!("{name}[{k}]"),
+                    value: v[k].to_string(),
+                    reason: format!("must be finite and >= 0 (sphere id {})", self.spheres.id[k]),
+                });
+            }
+        }
+        self.drag = translational
+            .iter()
+            .zip(rotational)
+            .map(|(&cv, &cw)| [cv, cw])
+            .collect();
+        self.rebuild_constants();
+        Ok(())
+    }
+
+    /// The implicit drag coefficients `[c_v, c_ω]` per sphere set by
+    /// [`DemSystem::set_external_drag`] (empty if never set).
+    pub fn external_drag(&self) -> &[[f64; 2]] {
+        &self.drag
+    }
+
     /// Turns the integration of the orientation quaternions on (the default) or off. They are
     /// outputs only: no force depends on them, so trajectories are bitwise the same either way
     /// and only [`Spheres::orientation`] stops changing. Off matches LIGGGHTS' `fix nve/sphere`,
@@ -829,6 +899,9 @@ impl DemSystem {
         gather(&mut self.bond_torque, order);
         gather(&mut self.contact_force, order);
         gather(&mut self.contact_torque, order);
+        if !self.drag.is_empty() {
+            gather(&mut self.drag, order);
+        }
         self.rebuild_constants();
         self.reindex_after_permute();
         if let (Some(c), Some(state)) = (self.contacts.as_mut(), contact_state) {
@@ -889,6 +962,16 @@ impl DemSystem {
             .map(|k| [h / s.mass[k], h / s.inertia[k]])
             .collect();
         self.weight = s.mass.iter().map(|&m| m * g).collect();
+        self.drag_kick = self
+            .drag
+            .iter()
+            .enumerate()
+            .map(|(k, &[cv, cw])| {
+                let (ev, pv) = drag_half_kick(cv, s.mass[k], h);
+                let (ew, pw) = drag_half_kick(cw, s.inertia[k], h);
+                [ev, pv, ew, pw]
+            })
+            .collect();
     }
 
     /// Number of blocks the step's sweeps are split into: the rayon pool's threads for systems
@@ -951,6 +1034,10 @@ impl DemSystem {
             gather(&mut self.contact_torque, order);
             gather(&mut self.kick, order);
             gather(&mut self.weight, order);
+            if !self.drag.is_empty() {
+                gather(&mut self.drag, order);
+                gather(&mut self.drag_kick, order);
+            }
             self.reindex_after_permute();
             return;
         };
@@ -965,6 +1052,10 @@ impl DemSystem {
                 c.apply(&mut self.contact_torque);
                 c.apply(&mut self.kick);
                 c.apply(&mut self.weight);
+                if !self.drag.is_empty() {
+                    c.apply(&mut self.drag);
+                    c.apply(&mut self.drag_kick);
+                }
             },
         );
         self.reindex_after_permute();
@@ -1015,6 +1106,7 @@ impl DemSystem {
     fn drift(&mut self, dt: f64, bounds: &[usize], sorted: bool) -> bool {
         let s = &mut self.spheres;
         let (force, torque, kick, fixity) = (&s.force, &s.torque, &self.kick, &s.fixity);
+        let drag_kick = &self.drag_kick;
         let (radius, mass, material) = (&s.radius, &s.mass, &s.material);
         let v = par::split_mut(&mut s.velocity, bounds);
         let w = par::split_mut(&mut s.omega, bounds);
@@ -1038,15 +1130,30 @@ impl DemSystem {
             let r = k0..k0 + n;
             let (force, torque) = (&force[r.clone()], &torque[r.clone()]);
             let (kick, fixity) = (&kick[r.clone()], &fixity[r.clone()]);
+            let drag_kick = if drag_kick.is_empty() {
+                &[][..]
+            } else {
+                &drag_kick[r.clone()]
+            };
             let (radius, mass, material) = (&radius[r.clone()], &mass[r.clone()], &material[r]);
             for i in 0..n {
                 let fx = fixity[i];
-                let [hv, hw] = kick[i];
-                if !fx.translation {
-                    v[i] += force[i] * hv;
-                }
-                if !fx.rotation {
-                    w[i] += torque[i] * hw;
+                if drag_kick.is_empty() {
+                    let [hv, hw] = kick[i];
+                    if !fx.translation {
+                        v[i] += force[i] * hv;
+                    }
+                    if !fx.rotation {
+                        w[i] += torque[i] * hw;
+                    }
+                } else {
+                    let [ev, pv, ew, pw] = drag_kick[i];
+                    if !fx.translation {
+                        v[i] = v[i] * ev + force[i] * pv;
+                    }
+                    if !fx.rotation {
+                        w[i] = w[i] * ew + torque[i] * pw;
+                    }
                 }
                 x[i] += v[i] * dt;
                 if orient && w[i] != DVec3::ZERO {
@@ -1160,6 +1267,7 @@ impl DemSystem {
             &s.position,
             &s.radius,
         );
+        let drag_kick = &self.drag_kick;
         let mut mains: Vec<Option<MainTask<'_>>> = match self.contacts.as_mut() {
             Some(c) => c.main_tasks(dt).into_iter().map(Some).collect(),
             None => Vec::new(),
@@ -1200,6 +1308,11 @@ impl DemSystem {
             let r = k0..k0 + n;
             let (ef, et, weight) = (&ef[r.clone()], &et[r.clone()], &weight[r.clone()]);
             let (kicks, fixity) = (&kicks[r.clone()], &fixity[r.clone()]);
+            let drag_kick = if drag_kick.is_empty() {
+                &[][..]
+            } else {
+                &drag_kick[r.clone()]
+            };
             let (pos, rad) = (&pos[r.clone()], &rad[r]);
             let mut bad = false;
             // Spheres i0.. of the block whose contact sums `cf`, `ct` are final.
@@ -1231,12 +1344,22 @@ impl DemSystem {
                     t[i] = ti;
                     if kick {
                         let fx = fixity[i];
-                        let [hv, hw] = kicks[i];
-                        if !fx.translation {
-                            v[i] += fi * hv;
-                        }
-                        if !fx.rotation {
-                            w[i] += ti * hw;
+                        if drag_kick.is_empty() {
+                            let [hv, hw] = kicks[i];
+                            if !fx.translation {
+                                v[i] += fi * hv;
+                            }
+                            if !fx.rotation {
+                                w[i] += ti * hw;
+                            }
+                        } else {
+                            let [ev, pv, ew, pw] = drag_kick[i];
+                            if !fx.translation {
+                                v[i] = v[i] * ev + fi * pv;
+                            }
+                            if !fx.rotation {
+                                w[i] = w[i] * ew + ti * pw;
+                            }
                         }
                         let (x, r) = (pos[i], rad[i]);
                         bad |= !((v[i].length_squared() <= v2max)

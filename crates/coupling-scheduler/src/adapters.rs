@@ -1,0 +1,255 @@
+//! Adapters joining the two solver crates to the coupler's interface: [`FluidIbSide`] wraps a
+//! `fluid_ib::FluidSolver`, [`DemSide`] a `dem_bonds::DemSystem`. They use only the solvers'
+//! public API.
+
+use dem_bonds::DemSystem;
+use fluid_ib::{BoxFace, FluidSolver, SphereKinematics};
+use glam::DVec3;
+
+use crate::interface::{FluidSide, LinearisedLoad, Load, ParticleSide, SideError, SphereState};
+
+/// The fluid side: a `fluid_ib::FluidSolver` and (optionally) the static walls it was built
+/// with, for the wall distance of the resistance model.
+pub struct FluidIbSide {
+    solver: FluidSolver,
+    walls: Option<geometry::Geometry>,
+    kin: Vec<SphereKinematics>,
+    loads: Vec<Load>,
+}
+
+impl FluidIbSide {
+    /// Wraps a solver; `walls` should be the geometry given to its builder (box-face walls
+    /// are found from its boundary conditions).
+    pub fn new(solver: FluidSolver, walls: Option<geometry::Geometry>) -> Self {
+        Self {
+            solver,
+            walls,
+            kin: Vec::new(),
+            loads: Vec::new(),
+        }
+    }
+
+    /// The solver.
+    pub fn solver(&self) -> &FluidSolver {
+        &self.solver
+    }
+
+    /// The solver, mutable.
+    pub fn solver_mut(&mut self) -> &mut FluidSolver {
+        &mut self.solver
+    }
+
+    /// Distance from `x` to the nearest no-slip or moving-wall face of the box (m).
+    fn box_wall_distance(&self, x: DVec3) -> f64 {
+        let g = self.solver.grid();
+        let (lo, hi) = (g.origin, g.max());
+        let bc = self.solver.boundary_conditions();
+        let mut d = f64::INFINITY;
+        for axis in 0..3 {
+            if bc.get(BoxFace::of(axis, false)).is_wall() {
+                d = d.min(x[axis] - lo[axis]);
+            }
+            if bc.get(BoxFace::of(axis, true)).is_wall() {
+                d = d.min(hi[axis] - x[axis]);
+            }
+        }
+        d
+    }
+}
+
+fn kinematics(s: &SphereState) -> SphereKinematics {
+    SphereKinematics {
+        position: s.position,
+        velocity: s.velocity,
+        angular_velocity: s.omega,
+        radius: s.radius,
+    }
+}
+
+impl FluidSide for FluidIbSide {
+    fn advance(&mut self, dt: f64, spheres: &[SphereState]) -> Result<(), SideError> {
+        self.kin.clear();
+        self.kin.extend(spheres.iter().map(kinematics));
+        self.solver.advance(dt, &self.kin)?;
+        self.loads.clear();
+        self.loads.extend(self.solver.loads().iter().map(|l| Load {
+            force: l.force,
+            torque: l.torque,
+        }));
+        Ok(())
+    }
+
+    fn loads(&self) -> &[Load] {
+        &self.loads
+    }
+
+    fn stable_dt(&self, spheres: &[SphereState]) -> f64 {
+        // The solver's CFL step from its field, and the spheres' surface speeds (eq 10).
+        let mut dt = self.solver.stable_dt();
+        let num = self.solver.numerics();
+        if num.advection {
+            let s = spheres
+                .iter()
+                .map(|s| s.velocity.length() + s.omega.length() * s.radius)
+                .fold(0.0, f64::max);
+            if s > 0.0 {
+                dt = dt.min(num.cfl_target * self.solver.grid().spacing / s);
+            }
+        }
+        dt
+    }
+
+    fn density(&self) -> f64 {
+        self.solver.fluid().density
+    }
+
+    fn viscosity(&self) -> f64 {
+        self.solver.fluid().dynamic_viscosity()
+    }
+
+    fn time(&self) -> f64 {
+        self.solver.time()
+    }
+
+    fn velocity_at(&self, x: DVec3) -> DVec3 {
+        self.solver.velocity_at(x).unwrap_or(DVec3::NAN)
+    }
+
+    fn wall_distance(&self, x: DVec3) -> f64 {
+        let d = self.box_wall_distance(x);
+        match &self.walls {
+            Some(g) if !g.walls.is_empty() => d.min(g.signed_distance(x)),
+            _ => d,
+        }
+    }
+}
+
+/// The particle side: a `dem_bonds::DemSystem`. Loads are mapped by sphere id (the DEM
+/// re-sorts its storage at neighbour-list rebuilds); the linearised part goes to
+/// `DemSystem::set_external_drag` (exact in the kicks).
+pub struct DemSide {
+    sys: DemSystem,
+    force: Vec<DVec3>,
+    torque: Vec<DVec3>,
+    cv: Vec<f64>,
+    cw: Vec<f64>,
+}
+
+impl DemSide {
+    /// Wraps a DEM system.
+    pub fn new(sys: DemSystem) -> Self {
+        Self {
+            sys,
+            force: Vec::new(),
+            torque: Vec::new(),
+            cv: Vec::new(),
+            cw: Vec::new(),
+        }
+    }
+
+    /// The DEM system.
+    pub fn system(&self) -> &DemSystem {
+        &self.sys
+    }
+
+    /// The DEM system, mutable.
+    pub fn system_mut(&mut self) -> &mut DemSystem {
+        &mut self.sys
+    }
+}
+
+impl ParticleSide for DemSide {
+    fn spheres(&self, out: &mut Vec<SphereState>) {
+        let s = self.sys.spheres();
+        let n = s.len();
+        out.clear();
+        let state = |k: usize| SphereState {
+            id: s.id[k],
+            position: s.position[k],
+            velocity: s.velocity[k],
+            omega: s.omega[k],
+            radius: s.radius[k],
+            mass: s.mass[k],
+        };
+        if s.id.iter().all(|&id| (id as usize) < n) {
+            out.resize(
+                n,
+                SphereState {
+                    id: 0,
+                    position: DVec3::ZERO,
+                    velocity: DVec3::ZERO,
+                    omega: DVec3::ZERO,
+                    radius: 0.0,
+                    mass: 0.0,
+                },
+            );
+            for k in 0..n {
+                out[s.id[k] as usize] = state(k);
+            }
+        } else {
+            out.extend((0..n).map(state));
+            out.sort_by_key(|x| x.id);
+        }
+    }
+
+    fn set_fluid_loads(&mut self, loads: &[LinearisedLoad]) -> Result<(), SideError> {
+        let n = self.sys.spheres().len();
+        if loads.len() != n {
+            return Err(SideError::Other(format!(
+                "{} loads for {n} spheres",
+                loads.len()
+            )));
+        }
+        self.force.resize(n, DVec3::ZERO);
+        self.torque.resize(n, DVec3::ZERO);
+        self.cv.resize(n, 0.0);
+        self.cw.resize(n, 0.0);
+        let ids: Vec<u64> = self.sys.spheres().id.clone();
+        let mut any_drag = false;
+        // Loads are in ascending id order; storage slot k holds id ids[k].
+        let mut by_id: Vec<usize> = (0..n).collect();
+        if !ids.iter().all(|&id| (id as usize) < n) {
+            let mut sorted = ids.clone();
+            sorted.sort_unstable();
+            for (k, id) in ids.iter().enumerate() {
+                by_id[k] = sorted.binary_search(id).expect("id present");
+            }
+        } else {
+            for (k, &id) in ids.iter().enumerate() {
+                by_id[k] = id as usize;
+            }
+        }
+        for k in 0..n {
+            let l = &loads[by_id[k]];
+            let (cv, cw) = (l.resistance.translational, l.resistance.rotational);
+            any_drag |= cv != 0.0 || cw != 0.0;
+            // F(v) = F_n − C (v − v_n) = (F_n + C v_n) − C v.
+            self.force[k] = l.load.force + cv * l.velocity;
+            self.torque[k] = l.load.torque + cw * l.omega;
+            self.cv[k] = cv;
+            self.cw[k] = cw;
+        }
+        self.sys.set_external_loads(&self.force, &self.torque)?;
+        if any_drag || !self.sys.external_drag().is_empty() {
+            self.sys.set_external_drag(&self.cv, &self.cw)?;
+        }
+        Ok(())
+    }
+
+    fn dt(&self) -> f64 {
+        self.sys.dt()
+    }
+
+    fn advance(&mut self, n: u64) -> Result<(), SideError> {
+        self.sys.advance(n)?;
+        Ok(())
+    }
+
+    fn gravity(&self) -> DVec3 {
+        self.sys.config().gravity
+    }
+
+    fn time(&self) -> f64 {
+        self.sys.time()
+    }
+}

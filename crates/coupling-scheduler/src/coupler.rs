@@ -1,0 +1,568 @@
+//! The coupled loop: one fluid step per coupling interval, then the DEM substeps with the
+//! fluid's loads held (strict scheme) or linearised in each sphere's own velocity
+//! (large-interval scheme). See `docs/coupling.md` for the derivation.
+//!
+//! One coupling step from `t_n` (explicit staggered coupling, as CFDEMcoupling's resolved
+//! solvers):
+//! 1. read the spheres (ascending id), choose CI (`n` DEM steps) from eqs 10–14;
+//! 2. advance the fluid by CI with the spheres' rigid motion at `t_n` imposed (eq 3) →
+//!    loads `F_n`, `T_n` (eq 4);
+//! 3. add the buoyancy correction `−ρ_f V_p g` (the fluid's loads include the enclosed fluid's
+//!    body force, Uhlmann 2005 eq 17, and the particle side applies `m_p g`);
+//! 4. hand each sphere `F(v) = F_n − C (v − v_n)`, `T(ω) = T_n − C_ω (ω − ω_n)` with `C = 0`
+//!    (strict) or the sphere's self-resistance (large interval), and advance the DEM `n` steps.
+
+use std::time::Instant;
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{CouplingError, Result};
+use crate::interface::{
+    FluidSide, LinearisedLoad, Load, ParticleSide, Resistance, SideError, SphereState,
+};
+use crate::resistance::brenner_normal_factor;
+use crate::schedule::{Limit, TimeStepTable, coupling_limits};
+
+/// How the self-resistance `C` of the large-interval scheme is obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum ResistanceModel {
+    /// Stokes: `6πμa`, `8πμa³`.
+    Stokes,
+    /// Stokes times Brenner's (1961) exact factor for approach to the nearest static wall
+    /// (the largest of the wall corrections, so the linearisation never under-estimates the
+    /// resistance by more than the neighbours' screening), gap clamped at `min_gap` radii.
+    WallCorrected {
+        /// Smallest gap/a used in the correction (the factor at 0.05 is 21.6).
+        min_gap: f64,
+    },
+}
+
+/// The coupling scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum Scheme {
+    /// The seed's: loads held constant over the substeps, CI within eqs 12–14 (CI is reduced
+    /// to the limit; a fixed CI above it is an error unless `accept_violation`).
+    Strict {
+        /// Run even if a fixed CI violates eqs 12–14 (to measure what happens).
+        accept_violation: bool,
+    },
+    /// Ours (the default): loads linearised in each sphere's velocity, the linear part
+    /// integrated exactly inside the DEM kicks; CI at the fluid's CFL step.
+    LargeInterval {
+        /// Where the self-resistance comes from.
+        resistance: ResistanceModel,
+    },
+}
+
+impl Default for Scheme {
+    fn default() -> Self {
+        Scheme::LargeInterval {
+            resistance: ResistanceModel::WallCorrected { min_gap: 0.05 },
+        }
+    }
+}
+
+/// How the coupling interval is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum FluidStep {
+    /// The fluid's CFL step (eq 10) at every coupling step, capped at `dt_max`.
+    Adaptive {
+        /// Cap on the interval (s).
+        dt_max: f64,
+    },
+    /// A fixed interval (s), rounded to a whole number of DEM steps.
+    Fixed {
+        /// The interval (s).
+        dt: f64,
+    },
+}
+
+/// Coupler settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CouplerConfig {
+    /// The scheme.
+    pub scheme: Scheme,
+    /// The interval rule.
+    pub fluid_step: FluidStep,
+}
+
+/// What one coupling step did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepReport {
+    /// Coupling steps done (1-based index of this step).
+    pub step: u64,
+    /// Simulated time at the end of the step (s).
+    pub time: f64,
+    /// The interval (s).
+    pub interval: f64,
+    /// DEM substeps.
+    pub substeps: u64,
+    /// Impulse the fluid exerted on all spheres at the linearisation point, `Σ F_n CI` (N s).
+    pub impulse_held: DVec3,
+    /// Impulse of the linearised part on all spheres, `−Σ C (Δx − v_n CI)` (N s): zero in the
+    /// strict scheme and at a steady state; the momentum the large-interval scheme does not
+    /// pass back to the fluid.
+    pub impulse_linearised: DVec3,
+    /// Wall seconds in the fluid step.
+    pub fluid_seconds: f64,
+    /// Wall seconds in the DEM substeps.
+    pub dem_seconds: f64,
+    /// Wall seconds in the coupler itself (gathering, loads, criteria).
+    pub coupler_seconds: f64,
+}
+
+/// Drives a fluid side and a particle side together.
+pub struct Coupler<F: FluidSide, P: ParticleSide> {
+    fluid: F,
+    particles: P,
+    config: CouplerConfig,
+    spheres: Vec<SphereState>,
+    loads: Vec<LinearisedLoad>,
+    resistance: Vec<Resistance>,
+    substeps: u64,
+    steps: u64,
+    table: TimeStepTable,
+    totals: StepReport,
+}
+
+impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
+    /// Joins the two sides and checks the settings; the start-up table is
+    /// [`Coupler::table`]. Both sides must be at the same simulated time.
+    pub fn new(fluid: F, particles: P, config: CouplerConfig) -> Result<Self> {
+        let bad = |field: &str, value: String, reason: &str| CouplingError::InvalidParameter {
+            field: field.into(),
+            value,
+            reason: reason.into(),
+        };
+        match config.fluid_step {
+            FluidStep::Adaptive { dt_max } if dt_max.is_nan() || dt_max <= 0.0 => {
+                return Err(bad(
+                    "coupling.fluid_step.dt_max",
+                    dt_max.to_string(),
+                    "must be > 0 (may be inf)",
+                ));
+            }
+            FluidStep::Fixed { dt } if !(dt > 0.0 && dt.is_finite()) => {
+                return Err(bad(
+                    "coupling.fluid_step.dt",
+                    dt.to_string(),
+                    "must be finite and > 0",
+                ));
+            }
+            _ => {}
+        }
+        if let Scheme::LargeInterval {
+            resistance: ResistanceModel::WallCorrected { min_gap },
+        } = config.scheme
+        {
+            if !(min_gap > 0.0 && min_gap.is_finite()) {
+                return Err(bad(
+                    "coupling.scheme.resistance.min_gap",
+                    min_gap.to_string(),
+                    "must be finite and > 0",
+                ));
+            }
+        }
+        let dt_dem = particles.dt();
+        if !(dt_dem > 0.0 && dt_dem.is_finite()) {
+            return Err(bad(
+                "particles.dt",
+                dt_dem.to_string(),
+                "must be finite and > 0",
+            ));
+        }
+        if (fluid.time() - particles.time()).abs() > 1e-9 * dt_dem.max(fluid.time().abs()) {
+            return Err(bad(
+                "time",
+                format!("fluid {} s, particles {} s", fluid.time(), particles.time()),
+                "both sides must start at the same time",
+            ));
+        }
+        let mut c = Self {
+            fluid,
+            particles,
+            config,
+            spheres: Vec::new(),
+            loads: Vec::new(),
+            resistance: Vec::new(),
+            substeps: 0,
+            steps: 0,
+            table: empty_table(),
+            totals: StepReport::default(),
+        };
+        c.particles.spheres(&mut c.spheres);
+        c.table = c.plan()?;
+        Ok(c)
+    }
+
+    /// The time-step table of the last planned step (the start-up table before the first).
+    pub fn table(&self) -> &TimeStepTable {
+        &self.table
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &CouplerConfig {
+        &self.config
+    }
+
+    /// The fluid side.
+    pub fn fluid(&self) -> &F {
+        &self.fluid
+    }
+
+    /// The fluid side, mutable (e.g. to change a boundary condition between steps).
+    pub fn fluid_mut(&mut self) -> &mut F {
+        &mut self.fluid
+    }
+
+    /// The particle side.
+    pub fn particles(&self) -> &P {
+        &self.particles
+    }
+
+    /// The particle side, mutable.
+    pub fn particles_mut(&mut self) -> &mut P {
+        &mut self.particles
+    }
+
+    /// Both sides, consumed.
+    pub fn into_parts(self) -> (F, P) {
+        (self.fluid, self.particles)
+    }
+
+    /// Coupling steps done.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.particles.time()
+    }
+
+    /// Sums over all steps so far (`step` = steps, `time` = time, seconds and impulses summed).
+    pub fn totals(&self) -> &StepReport {
+        &self.totals
+    }
+
+    /// The spheres as last read (ascending id).
+    pub fn spheres(&self) -> &[SphereState] {
+        &self.spheres
+    }
+
+    /// The loads handed to the particle side in the last step (ascending id).
+    pub fn last_loads(&self) -> &[LinearisedLoad] {
+        &self.loads
+    }
+
+    /// Chooses the next interval from the current state: the table.
+    fn plan(&mut self) -> Result<TimeStepTable> {
+        let dt_dem = self.particles.dt();
+        let rho = self.fluid.density();
+        let mu = self.fluid.viscosity();
+        let cfl = self.fluid.stable_dt(&self.spheres);
+        let coupling = coupling_limits(&self.spheres, rho, mu);
+        let eq12 = coupling[0].value.min(coupling[1].value);
+        let eq12_by = if coupling[0].value <= coupling[1].value {
+            (&coupling[0], coupling[0].name)
+        } else {
+            (&coupling[1], coupling[1].name)
+        };
+        let (cap, cap_name, fixed) = match self.config.fluid_step {
+            FluidStep::Adaptive { dt_max } => (dt_max, "user cap coupling.dt_max", false),
+            FluidStep::Fixed { dt } => (dt, "fixed interval coupling.dt", true),
+        };
+        let strict = matches!(self.config.scheme, Scheme::Strict { .. });
+        // The target interval and what limits it.
+        let mut target = cap;
+        let mut limiting = cap_name.to_string();
+        if !fixed && cfl < target {
+            target = cfl;
+            limiting = "CFL (eq 10)".into();
+        }
+        if strict && !fixed && eq12 < target {
+            target = eq12;
+            limiting = format!("{} ({})", eq12_by.1, eq12_by.0.set_by);
+        }
+        if !target.is_finite() {
+            return Err(CouplingError::InvalidParameter {
+                field: "coupling.fluid_step.dt_max".into(),
+                value: "inf".into(),
+                reason: "no criterion limits the coupling interval (Stokes flow without a cap): give a finite dt_max".into(),
+            });
+        }
+        let ratio = target / dt_dem;
+        let n = if fixed {
+            ratio.round().max(1.0)
+        } else if self.substeps > 0 {
+            // Keep the last n while it fits and is within 20 % of the target (the fluid then
+            // keeps its operators).
+            let prev = self.substeps as f64;
+            if prev <= ratio && prev >= 0.8 * ratio {
+                prev
+            } else {
+                ratio.floor().max(1.0)
+            }
+        } else {
+            ratio.floor().max(1.0)
+        };
+        if n > 1e15 {
+            return Err(CouplingError::InvalidParameter {
+                field: "coupling.fluid_step".into(),
+                value: format!("{target:e} s"),
+                reason: format!(
+                    "{n:e} DEM steps of {dt_dem:e} s per coupling interval: choose a smaller interval"
+                ),
+            });
+        }
+        let substeps = n as u64;
+        let interval = substeps as f64 * dt_dem;
+        if interval > target * (1.0 + 1e-12) && !fixed {
+            limiting = "one DEM step (the DEM step exceeds the fluid's limit)".into();
+        }
+        let tau = coupling[2].value;
+        let mut scheme_bound = String::new();
+        let scheme = match self.config.scheme {
+            Scheme::Strict { accept_violation } => {
+                if interval > eq12 * (1.0 + 1e-12) && !accept_violation {
+                    let (crit, id) = if coupling[0].value <= coupling[1].value {
+                        ("eq 13 (particle -> fluid)", &coupling[0].set_by)
+                    } else {
+                        ("eq 14 (fluid -> particle)", &coupling[1].set_by)
+                    };
+                    return Err(CouplingError::CriterionViolated {
+                        criterion: crit,
+                        interval,
+                        limit: eq12,
+                        sphere: id
+                            .trim_start_matches("sphere id ")
+                            .parse()
+                            .unwrap_or(u64::MAX),
+                    });
+                }
+                format!(
+                    "strict (held loads, CI <= min(eq 13, eq 14){})",
+                    if accept_violation && interval > eq12 {
+                        "; VIOLATION ACCEPTED by the scenario"
+                    } else {
+                        ""
+                    }
+                )
+            }
+            Scheme::LargeInterval { resistance } => {
+                scheme_bound = "large-interval bound: stable for any CI while each sphere's \
+                     resistance C is at least half its true self-resistance (fixed-point \
+                     factor |1 - C_true/C| < 1); the linear part is integrated exactly in the \
+                     DEM kicks, so Delta t_DEM is bounded by eq 11 and the bonds only"
+                    .into();
+                format!(
+                    "large-interval (loads linearised in the sphere velocity, resistance {})",
+                    match resistance {
+                        ResistanceModel::Stokes => "Stokes 6 pi mu a".to_string(),
+                        ResistanceModel::WallCorrected { min_gap } =>
+                            format!("Stokes x Brenner wall factor, gap >= {min_gap} a"),
+                    }
+                )
+            }
+        };
+        let dem = Limit {
+            name: "Delta t_DEM (eq 11, bond criteria)",
+            value: dt_dem,
+            set_by: "particle side".into(),
+        };
+        Ok(TimeStepTable {
+            dem,
+            cfl: Limit {
+                name: "Delta t_CFD, CFL (eq 10)",
+                value: cfl,
+                set_by: "fluid and sphere velocities".into(),
+            },
+            cap: Limit {
+                name: if fixed {
+                    "fixed coupling interval"
+                } else {
+                    "user cap dt_max"
+                },
+                value: cap,
+                set_by: "scenario".into(),
+            },
+            coupling,
+            interval,
+            substeps,
+            limiting,
+            scheme,
+            ci_over_tau: interval / tau,
+            scheme_bound,
+        })
+    }
+
+    /// Self-resistances for the large-interval scheme (zero for the strict one).
+    fn resistances(&mut self) {
+        let mu = self.fluid.viscosity();
+        self.resistance.clear();
+        match self.config.scheme {
+            Scheme::Strict { .. } => self
+                .resistance
+                .extend(self.spheres.iter().map(|_| Resistance::default())),
+            Scheme::LargeInterval { resistance } => {
+                for s in &self.spheres {
+                    let mut r = Resistance::stokes(mu, s.radius);
+                    if let ResistanceModel::WallCorrected { min_gap } = resistance {
+                        let d = self.fluid.wall_distance(s.position);
+                        if d.is_finite() {
+                            let gap = ((d - s.radius) / s.radius).max(min_gap);
+                            r.translational *= brenner_normal_factor(1.0 + gap);
+                        }
+                    }
+                    self.resistance.push(r);
+                }
+            }
+        }
+    }
+
+    /// One coupling step (module docs). On a fluid error both sides are unchanged; on a
+    /// particle error the fluid has advanced and the particle side holds its last good state
+    /// or the diagnosed one.
+    pub fn step(&mut self) -> Result<StepReport> {
+        let t0 = Instant::now();
+        let time = self.time();
+        let step = self.steps + 1;
+        self.particles.spheres(&mut self.spheres);
+        self.table = self.plan()?;
+        let (ci, n) = (self.table.interval, self.table.substeps);
+        self.substeps = n;
+        let t1 = Instant::now();
+        self.fluid
+            .advance(ci, &self.spheres)
+            .map_err(|e| side_error(e, "fluid", step, time))?;
+        let t2 = Instant::now();
+        self.resistances();
+        let g = self.particles.gravity();
+        let rho = self.fluid.density();
+        let fl = self.fluid.loads();
+        if fl.len() != self.spheres.len() {
+            return Err(CouplingError::Side {
+                side: "fluid",
+                step,
+                time,
+                message: format!("{} loads for {} spheres", fl.len(), self.spheres.len()),
+            });
+        }
+        self.loads.clear();
+        let mut held = DVec3::ZERO;
+        for ((s, l), r) in self.spheres.iter().zip(fl).zip(&self.resistance) {
+            if !(l.force.is_finite() && l.torque.is_finite()) {
+                return Err(CouplingError::NonFiniteLoad {
+                    sphere: s.id,
+                    step,
+                    time,
+                });
+            }
+            let load = Load {
+                force: l.force - rho * s.volume() * g,
+                torque: l.torque,
+            };
+            held += l.force * ci;
+            self.loads.push(LinearisedLoad {
+                load,
+                velocity: s.velocity,
+                omega: s.omega,
+                resistance: *r,
+            });
+        }
+        self.particles
+            .set_fluid_loads(&self.loads)
+            .map_err(|e| side_error(e, "particles", step, time))?;
+        let t3 = Instant::now();
+        self.particles
+            .advance(n)
+            .map_err(|e| side_error(e, "particles", step, time))?;
+        let t4 = Instant::now();
+        // The linearised part's impulse, −Σ C (Δx − v_n CI), from the displacement.
+        let before = std::mem::take(&mut self.spheres);
+        self.particles.spheres(&mut self.spheres);
+        let mut lin = DVec3::ZERO;
+        for ((a, b), r) in before.iter().zip(&self.spheres).zip(&self.resistance) {
+            lin -= r.translational * ((b.position - a.position) - a.velocity * ci);
+        }
+        self.steps = step;
+        let t5 = Instant::now();
+        let rep = StepReport {
+            step,
+            time: self.time(),
+            interval: ci,
+            substeps: n,
+            impulse_held: held,
+            impulse_linearised: lin,
+            fluid_seconds: (t2 - t1).as_secs_f64(),
+            dem_seconds: (t4 - t3).as_secs_f64(),
+            coupler_seconds: ((t1 - t0) + (t3 - t2) + (t5 - t4)).as_secs_f64(),
+        };
+        let t = &mut self.totals;
+        t.step = rep.step;
+        t.time = rep.time;
+        t.interval += rep.interval;
+        t.substeps += rep.substeps;
+        t.impulse_held += rep.impulse_held;
+        t.impulse_linearised += rep.impulse_linearised;
+        t.fluid_seconds += rep.fluid_seconds;
+        t.dem_seconds += rep.dem_seconds;
+        t.coupler_seconds += rep.coupler_seconds;
+        Ok(rep)
+    }
+
+    /// Steps until the simulated time reaches `end` (the last step may end past it by less
+    /// than one interval), calling `each` after every step; stops at the first error or when
+    /// `each` returns false.
+    pub fn run_until(
+        &mut self,
+        end: f64,
+        mut each: impl FnMut(&Self, &StepReport) -> bool,
+    ) -> Result<()> {
+        while self.time() < end * (1.0 - 1e-12) {
+            let r = self.step()?;
+            if !each(self, &r) {
+                break;
+            }
+        }
+        Ok(())
+    }
+}
+
+fn side_error(e: SideError, side: &'static str, step: u64, time: f64) -> CouplingError {
+    match e {
+        SideError::Fluid(source) => CouplingError::Fluid { step, time, source },
+        SideError::Dem(source) => CouplingError::Particles { step, time, source },
+        SideError::Other(message) => CouplingError::Side {
+            side,
+            step,
+            time,
+            message,
+        },
+    }
+}
+
+fn empty_table() -> TimeStepTable {
+    let l = || Limit {
+        name: "",
+        value: f64::NAN,
+        set_by: String::new(),
+    };
+    TimeStepTable {
+        dem: l(),
+        cfl: l(),
+        cap: l(),
+        coupling: [l(), l(), l()],
+        interval: f64::NAN,
+        substeps: 0,
+        limiting: String::new(),
+        scheme: String::new(),
+        ci_over_tau: f64::NAN,
+        scheme_bound: String::new(),
+    }
+}

@@ -1,0 +1,215 @@
+//! The coupled time integration against the closed-form solution of a sphere in a uniform
+//! Stokes flow (mock fluid `F = −6πμa (v − u)`): `m dv/dt = −c (v − u) + (m − ρ_f V) g` has
+//! `v(t) = v_∞ + (v₀ − v_∞) e^{−t/τ}`, `τ = m/c`, `v_∞ = u + (m − ρ_f V) g / c`.
+
+mod common;
+
+use coupling_scheduler::adapters::DemSide;
+use coupling_scheduler::mock::{PointParticles, StokesFluid};
+use coupling_scheduler::{
+    Coupler, CouplerConfig, CouplingError, FluidStep, ResistanceModel, Scheme, SphereState,
+};
+use glam::DVec3;
+
+const A: f64 = 1e-6;
+const RHO_P: f64 = 2000.0;
+const RHO_F: f64 = 1000.0;
+const MU: f64 = 1e-3;
+
+fn mass() -> f64 {
+    RHO_P * 4.0 / 3.0 * std::f64::consts::PI * A.powi(3)
+}
+
+fn tau() -> f64 {
+    mass() / (6.0 * std::f64::consts::PI * MU * A)
+}
+
+/// Closed form: (Δx, v) at time t from rest at the origin.
+fn closed_form(u: DVec3, g: DVec3, t: f64) -> (DVec3, DVec3) {
+    let c = 6.0 * std::f64::consts::PI * MU * A;
+    let vol = 4.0 / 3.0 * std::f64::consts::PI * A.powi(3);
+    let vinf = u + (mass() - RHO_F * vol) * g / c;
+    let tau = tau();
+    let x = vinf * t - vinf * tau * (-(-t / tau).exp_m1());
+    let v = vinf - vinf * (-t / tau).exp();
+    (x, v)
+}
+
+fn large() -> CouplerConfig {
+    CouplerConfig {
+        scheme: Scheme::LargeInterval {
+            resistance: ResistanceModel::Stokes,
+        },
+        fluid_step: FluidStep::Adaptive {
+            dt_max: f64::INFINITY,
+        },
+    }
+}
+
+fn sphere() -> SphereState {
+    SphereState {
+        id: 0,
+        position: DVec3::ZERO,
+        velocity: DVec3::ZERO,
+        omega: DVec3::ZERO,
+        radius: A,
+        mass: mass(),
+    }
+}
+
+/// Exact particles + exact fluid: the large-interval scheme reproduces the closed form to
+/// round-off at CI = 2000 τ_p, and at CI = 0.3 τ_p with many substeps (the linearisation is
+/// exact for a Stokes fluid, whatever the interval).
+#[test]
+fn large_interval_is_exact_for_a_stokes_fluid() {
+    let u = DVec3::new(1e-3, -2e-4, 0.0);
+    let g = DVec3::new(0.0, 0.0, -9.81e3);
+    for (ci_tau, sub) in [(2000.0, 1u64), (0.3, 7)] {
+        let ci = ci_tau * tau();
+        let fluid = StokesFluid::new(RHO_F, MU, u, ci);
+        let parts = PointParticles::new(vec![sphere()], g, ci / sub as f64);
+        let mut c = Coupler::new(fluid, parts, large()).unwrap();
+        assert_eq!(c.table().substeps, sub);
+        for _ in 0..5 {
+            c.step().unwrap();
+            let t = c.time();
+            let (x, v) = closed_form(u, g, t);
+            let s = c.spheres()[0];
+            let ev = (s.velocity - v).length() / v.length();
+            let ex = (s.position - x).length() / x.length();
+            assert!(
+                ev < 1e-12 && ex < 1e-12,
+                "CI = {ci_tau} tau_p, t = {t:e}: v reference {v}, measured {}, rel err {ev:e}; \
+                 x reference {x}, measured {}, rel err {ex:e}; tolerance 1e-12",
+                s.velocity,
+                s.position
+            );
+        }
+    }
+}
+
+/// The DEM with the linearised load (exact exponential kicks): velocity to round-off, position
+/// to second order in Δt_DEM/τ_p, at CI = 400 τ_p (~3e4 substeps).
+#[test]
+fn dem_substeps_follow_the_closed_form() {
+    let u = DVec3::new(1e-3, 0.0, 5e-4);
+    let g = DVec3::new(0.0, -9.81e3, 0.0);
+    let sys = common::dem(
+        (DVec3::splat(-1e-3), DVec3::splat(1e-3)),
+        g,
+        vec![common::material(1e9, RHO_P)],
+        &[],
+        &[common::free(DVec3::ZERO, A, DVec3::ZERO)],
+        false,
+        0.5,
+    );
+    let dt_dem = sys.dt();
+    let ci = 400.0 * tau();
+    let fluid = StokesFluid::new(RHO_F, MU, u, ci);
+    let mut c = Coupler::new(fluid, DemSide::new(sys), large()).unwrap();
+    let n = c.table().substeps;
+    assert!(n > 1000, "substeps {n}");
+    for _ in 0..3 {
+        c.step().unwrap();
+    }
+    let t = c.time();
+    let (x, v) = closed_form(u, g, t);
+    let s = c.spheres()[0];
+    let ev = (s.velocity - v).length() / v.length();
+    let ex = (s.position - x).length() / x.length();
+    let tol_x = 10.0 * (dt_dem / tau()).powi(2) + 1e-12;
+    assert!(
+        ev < 1e-10,
+        "t = {t:e}: v reference {v}, measured {}, rel err {ev:e}, tolerance 1e-10",
+        s.velocity
+    );
+    assert!(
+        ex < tol_x,
+        "t = {t:e}: x reference {x}, measured {}, rel err {ex:e}, tolerance {tol_x:e}",
+        s.position
+    );
+}
+
+/// The strict scheme (held loads) at CI = 3 τ_p: the sphere's slip velocity is multiplied by
+/// `1 − CI/τ_p = −2` every interval (the explicit coupling's instability, measured), while at
+/// CI = 0.5 τ_p it contracts by 0.5 per interval; unaccepted, CI = 3 τ_p is refused naming eq 14.
+#[test]
+fn strict_scheme_diverges_beyond_tau_p_and_is_refused_there() {
+    let u = DVec3::new(1e-3, 0.0, 0.0);
+    for (ci_tau, factor) in [(3.0, -2.0), (0.5, 0.5)] {
+        let ci = ci_tau * tau();
+        let fluid = StokesFluid::new(RHO_F, MU, u, f64::INFINITY);
+        let parts = PointParticles::new(vec![sphere()], DVec3::ZERO, ci / 16.0);
+        let config = CouplerConfig {
+            scheme: Scheme::Strict {
+                accept_violation: true,
+            },
+            fluid_step: FluidStep::Fixed { dt: ci },
+        };
+        let mut c = Coupler::new(fluid, parts, config).unwrap();
+        let mut slip = -u.x;
+        for k in 0..6 {
+            c.step().unwrap();
+            let s = c.spheres()[0].velocity.x - u.x;
+            let measured = s / slip;
+            assert!(
+                (measured - factor).abs() < 1e-9,
+                "CI = {ci_tau} tau_p, interval {k}: slip ratio reference {factor}, measured \
+                 {measured}, tolerance 1e-9"
+            );
+            slip = s;
+        }
+    }
+    let fluid = StokesFluid::new(RHO_F, MU, u, f64::INFINITY);
+    let parts = PointParticles::new(vec![sphere()], DVec3::ZERO, tau() / 16.0);
+    let config = CouplerConfig {
+        scheme: Scheme::Strict {
+            accept_violation: false,
+        },
+        fluid_step: FluidStep::Fixed { dt: 3.0 * tau() },
+    };
+    match Coupler::new(fluid, parts, config) {
+        Err(CouplingError::CriterionViolated {
+            criterion, limit, ..
+        }) => {
+            assert!(criterion.contains("eq 14"), "criterion {criterion}");
+            assert!(
+                (limit - tau()).abs() < 1e-12 * tau(),
+                "limit reference tau_p = {:e}, measured {limit:e}",
+                tau()
+            );
+        }
+        Err(e) => panic!("expected CriterionViolated, got {e}"),
+        Ok(_) => panic!("CI = 3 tau_p accepted under the strict scheme"),
+    }
+}
+
+/// Adaptive strict scheme: the interval is reduced to min(eq 13, eq 14) = τ_p here
+/// (ρ_p/ρ_f = 2 > (ε/(1−ε)) ρ_f/ρ_p · ... eq 13 is looser), and the start-up table says so.
+#[test]
+fn strict_adaptive_interval_is_the_eq14_limit() {
+    let fluid = StokesFluid::new(RHO_F, MU, DVec3::X * 1e-3, 1e-4);
+    let parts = PointParticles::new(vec![sphere()], DVec3::ZERO, tau() / 10.5);
+    let config = CouplerConfig {
+        scheme: Scheme::Strict {
+            accept_violation: false,
+        },
+        fluid_step: FluidStep::Adaptive { dt_max: 1.0 },
+    };
+    let c = Coupler::new(fluid, parts, config).unwrap();
+    let t = c.table();
+    assert_eq!(t.substeps, 10, "{t}");
+    assert!(t.limiting.contains("eq 14"), "{t}");
+    assert!(t.ci_over_tau <= 1.0, "{t}");
+    let text = t.to_string();
+    for want in [
+        "eq 13",
+        "eq 14",
+        "tau_p",
+        "CFL",
+        "coupling interval",
+        "scheme: strict",
+    ] {
+        assert!(text.contains(want), "table lacks {want}:\n{text}");
+    }
+}
