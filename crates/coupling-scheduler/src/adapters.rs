@@ -122,6 +122,10 @@ impl FluidSide for FluidIbSide {
             _ => d,
         }
     }
+
+    fn add_momentum(&mut self, position: DVec3, radius: f64, force: DVec3) {
+        self.solver.add_momentum_source(position, radius, force);
+    }
 }
 
 /// The particle side: a `dem_bonds::DemSystem`. Loads are mapped by sphere id (the DEM

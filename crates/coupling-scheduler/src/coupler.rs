@@ -105,8 +105,8 @@ pub struct StepReport {
     /// Impulse the fluid exerted on all spheres at the linearisation point, `Σ F_n CI` (N s).
     pub impulse_held: DVec3,
     /// Impulse of the linearised part on all spheres, `−Σ C (Δx − v_n CI)` (N s): zero in the
-    /// strict scheme and at a steady state; the momentum the large-interval scheme does not
-    /// pass back to the fluid.
+    /// strict scheme and at a steady state; handed back to the fluid beside each sphere in the
+    /// next step (`FluidSide::add_momentum`).
     pub impulse_linearised: DVec3,
     /// Wall seconds in the fluid step.
     pub fluid_seconds: f64,
@@ -124,6 +124,9 @@ pub struct Coupler<F: FluidSide, P: ParticleSide> {
     spheres: Vec<SphereState>,
     loads: Vec<LinearisedLoad>,
     resistance: Vec<Resistance>,
+    /// Impulse of the linearised loads on each sphere in the last step (N s), to be handed
+    /// back to the fluid in the next one.
+    returned: Vec<DVec3>,
     substeps: u64,
     steps: u64,
     table: TimeStepTable,
@@ -190,6 +193,7 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
             spheres: Vec::new(),
             loads: Vec::new(),
             resistance: Vec::new(),
+            returned: Vec::new(),
             substeps: 0,
             steps: 0,
             table: empty_table(),
@@ -265,7 +269,21 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
         let dt_dem = self.particles.dt();
         let rho = self.fluid.density();
         let mu = self.fluid.viscosity();
-        let cfl = self.fluid.stable_dt(&self.spheres);
+        // CFL with each sphere's velocity plus its Stokes settling slip `(m − ρ_f V) g / 6πμa`
+        // (the speed it will reach within a few τ_p, so a run from rest is not planned with a
+        // step its first interval would violate).
+        let g = self.particles.gravity();
+        let predicted: Vec<SphereState> = self
+            .spheres
+            .iter()
+            .map(|s| {
+                let c = Resistance::stokes(mu, s.radius).translational;
+                let mut p = *s;
+                p.velocity += (s.mass - rho * s.volume()) * g / c;
+                p
+            })
+            .collect();
+        let cfl = self.fluid.stable_dt(&predicted);
         let coupling = coupling_limits(&self.spheres, rho, mu);
         let eq12 = coupling[0].value.min(coupling[1].value);
         let eq12_by = if coupling[0].value <= coupling[1].value {
@@ -380,7 +398,7 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
             cfl: Limit {
                 name: "Delta t_CFD, CFL (eq 10)",
                 value: cfl,
-                set_by: "fluid and sphere velocities".into(),
+                set_by: "fluid and sphere velocities (+ Stokes settling slip)".into(),
             },
             cap: Limit {
                 name: if fixed {
@@ -436,6 +454,15 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
         self.table = self.plan()?;
         let (ci, n) = (self.table.interval, self.table.substeps);
         self.substeps = n;
+        // The momentum the linearised loads gave the spheres in the last interval goes back to
+        // the fluid beside them, spread over this one (fluid + spheres conserve momentum).
+        if self.returned.len() == self.spheres.len() {
+            for (s, j) in self.spheres.iter().zip(&self.returned) {
+                if *j != DVec3::ZERO {
+                    self.fluid.add_momentum(s.position, s.radius, -*j / ci);
+                }
+            }
+        }
         let t1 = Instant::now();
         self.fluid
             .advance(ci, &self.spheres)
@@ -487,8 +514,11 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
         let before = std::mem::take(&mut self.spheres);
         self.particles.spheres(&mut self.spheres);
         let mut lin = DVec3::ZERO;
+        self.returned.clear();
         for ((a, b), r) in before.iter().zip(&self.spheres).zip(&self.resistance) {
-            lin -= r.translational * ((b.position - a.position) - a.velocity * ci);
+            let j = -r.translational * ((b.position - a.position) - a.velocity * ci);
+            lin += j;
+            self.returned.push(j);
         }
         self.steps = step;
         let t5 = Instant::now();

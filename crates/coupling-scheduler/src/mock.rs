@@ -84,6 +84,8 @@ impl FluidSide for StokesFluid {
     fn wall_distance(&self, _x: DVec3) -> f64 {
         f64::INFINITY
     }
+
+    fn add_momentum(&mut self, _position: DVec3, _radius: f64, _force: DVec3) {}
 }
 
 /// Free spheres (no contacts, no bonds) integrated exactly under a held load linearised in
