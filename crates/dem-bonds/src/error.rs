@@ -4,9 +4,9 @@
 use std::fmt;
 
 use glam::DVec3;
+use serde::Serialize;
 
 use crate::spheres::SphereId;
-use crate::timestep::Criterion;
 
 /// Who a sphere belongs to (for error messages).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,6 +64,32 @@ impl fmt::Display for ForceChannel {
             ForceChannel::Contact => "contact force",
             ForceChannel::External => "external load",
             ForceChannel::Gravity => "gravity",
+        })
+    }
+}
+
+// The time-step criterion lives here, below `timestep` (which re-exports it), because
+// `DemError::TimeStepTooLarge` names it.
+/// A stability criterion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Criterion {
+    /// 15 % of the Rayleigh time, seed eq 11.
+    Rayleigh,
+    /// Damped bond, axial: √(m*/K_n)/(1 + 2.93β) (REFERENCES B6; Guo 2013).
+    BondAxial,
+    /// Damped bond, coupled shear–rotation–bending analogue of B6.
+    BondShearBending,
+    /// Damped bond, torsion analogue of B6.
+    BondTorsion,
+}
+
+impl fmt::Display for Criterion {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Criterion::Rayleigh => "Rayleigh time (eq 11, 15 %)",
+            Criterion::BondAxial => "bond axial sqrt(m*/K_n)/(1 + 2.93 beta) (Guo 2013)",
+            Criterion::BondShearBending => "bond shear-bending analogue of Guo's criterion",
+            Criterion::BondTorsion => "bond torsion analogue of Guo's criterion",
         })
     }
 }

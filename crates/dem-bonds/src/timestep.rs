@@ -27,35 +27,10 @@
 //! The factor `1/(1 + 2.93 β)` for damping is Guo's empirical fit, applied to every bond
 //! channel.
 
-use std::fmt;
-
 use serde::Serialize;
 
 use crate::bonds::BondParams;
-
-/// A stability criterion.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum Criterion {
-    /// 15 % of the Rayleigh time, seed eq 11.
-    Rayleigh,
-    /// Damped bond, axial: √(m*/K_n)/(1 + 2.93β) (REFERENCES B6; Guo 2013).
-    BondAxial,
-    /// Damped bond, coupled shear–rotation–bending analogue of B6.
-    BondShearBending,
-    /// Damped bond, torsion analogue of B6.
-    BondTorsion,
-}
-
-impl fmt::Display for Criterion {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Criterion::Rayleigh => "Rayleigh time (eq 11, 15 %)",
-            Criterion::BondAxial => "bond axial sqrt(m*/K_n)/(1 + 2.93 beta) (Guo 2013)",
-            Criterion::BondShearBending => "bond shear-bending analogue of Guo's criterion",
-            Criterion::BondTorsion => "bond torsion analogue of Guo's criterion",
-        })
-    }
-}
+pub use crate::error::Criterion;
 
 /// One criterion's limit and where it comes from.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -318,3 +318,32 @@ impl Layout {
         d
     }
 }
+
+/// The cells on the low and high side of face `ijk` of component `c` (`None` outside).
+#[inline]
+pub(crate) fn face_cells(
+    layout: &Layout,
+    c: usize,
+    ijk: [usize; 3],
+) -> (Option<usize>, Option<usize>) {
+    let cd = layout.cells();
+    let n = layout.grid.cells[c];
+    let mut lo = ijk;
+    let mut hi = ijk;
+    let l = if ijk[c] > 0 {
+        lo[c] -= 1;
+        Some(cd.idx(lo[0], lo[1], lo[2]))
+    } else if layout.periodic[c] {
+        lo[c] = n - 1;
+        Some(cd.idx(lo[0], lo[1], lo[2]))
+    } else {
+        None
+    };
+    let r = if ijk[c] < n {
+        hi[c] = ijk[c];
+        Some(cd.idx(hi[0], hi[1], hi[2]))
+    } else {
+        None
+    };
+    (l, r)
+}

@@ -23,8 +23,8 @@
 //! this equals the momentum flux through any surface enclosing the body.
 
 use crate::error::{FluidError, Result};
-use crate::grid::{BoxFace, Layout};
-use crate::solver::{BC_FIXED, IB, SOLID, SignedDistance, THETA_MIN, crossing_fraction};
+use crate::grid::{BoxFace, Layout, face_cells};
+use crate::mask::{BC_FIXED, IB, SOLID, SignedDistance, THETA_MIN, UNKNOWN, crossing_fraction};
 use crate::stencil::{Nullspace, Stencil};
 use glam::DVec3;
 
@@ -451,7 +451,7 @@ impl IbState {
         // Restore.
         for c in 0..3 {
             for r in &self.rows.inside[c] {
-                kind[c][r.idx] = crate::solver::UNKNOWN;
+                kind[c][r.idx] = UNKNOWN;
                 self.owner[c][r.idx] = u32::MAX;
                 vel[c].diag[r.idx] = base[c].diag[r.idx];
                 vel[c].active[r.idx] = base[c].active[r.idx];
@@ -518,7 +518,7 @@ impl IbState {
             // Undo the marks; they are re-applied below with the sphere rows.
             for c in 0..3 {
                 for r in &rows.inside[c] {
-                    kind[c][r.idx] = crate::solver::UNKNOWN;
+                    kind[c][r.idx] = UNKNOWN;
                     self.owner[c][r.idx] = u32::MAX;
                 }
             }
@@ -615,7 +615,7 @@ impl IbState {
         for c in 0..3 {
             let fd = layout.faces(c);
             for r in &self.rows.inside[c] {
-                let (lo, hi) = crate::solver::FluidSolver::face_cells(layout, c, fd.ijk(r.idx));
+                let (lo, hi) = face_cells(layout, c, fd.ijk(r.idx));
                 if let (Some(l), Some(h)) = (lo, hi) {
                     if l == h {
                         continue;
@@ -670,7 +670,7 @@ impl IbState {
         for c in 0..3 {
             let fd = layout.faces(c);
             let push = |idx: usize, cells: &mut Vec<usize>| {
-                let (lo, hi) = crate::solver::FluidSolver::face_cells(layout, c, fd.ijk(idx));
+                let (lo, hi) = face_cells(layout, c, fd.ijk(idx));
                 cells.extend(lo);
                 cells.extend(hi);
             };
@@ -707,7 +707,7 @@ impl IbState {
                     if k == BC_FIXED || k == SOLID || !base[c].active[idx] {
                         continue;
                     }
-                    let (lo, hi) = crate::solver::FluidSolver::face_cells(layout, c, f);
+                    let (lo, hi) = face_cells(layout, c, f);
                     let w = match (lo, hi) {
                         (Some(l), Some(h)) if l != h => pbase.w[c][l],
                         (Some(_), Some(_)) => continue,

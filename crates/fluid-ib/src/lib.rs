@@ -58,6 +58,7 @@ pub mod error;
 pub mod grid;
 pub mod ib;
 pub mod linsolve;
+mod mask;
 pub mod solver;
 pub mod stencil;
 pub mod validation;

@@ -17,25 +17,15 @@
 use crate::advection::{Padded, advection};
 use crate::bc::{BoundaryConditions, FaceBc};
 use crate::error::{FluidError, Result, positive};
-use crate::grid::{BoxFace, Grid, Layout};
+use crate::grid::{BoxFace, Grid, Layout, face_cells};
 use crate::ib::{HydroLoad, IbState, SphereKinematics};
 use crate::linsolve::{LinearSolver, SolveStats, SolverOptions, make_solver};
+use crate::mask::{BC_FIXED, IB, SOLID, UNKNOWN, crossing_fraction};
+pub use crate::mask::{SdfFn, SignedDistance};
 use crate::stencil::{Nullspace, Stencil};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-
-/// Face kind: an unknown of both the momentum and the projection step.
-pub(crate) const UNKNOWN: u8 = 0;
-/// Face kind: normal velocity fixed by a box-face condition (wall, inflow).
-pub(crate) const BC_FIXED: u8 = 1;
-/// Face kind: inside a static solid wall (velocity 0, no flux).
-pub(crate) const SOLID: u8 = 2;
-/// Face kind: inside an immersed body (velocity imposed in the momentum step, projected).
-pub(crate) const IB: u8 = 3;
-
-/// Smallest wall-distance fraction θ used in the Dirichlet closures (Gibou et al. 2002).
-pub(crate) const THETA_MIN: f64 = 1e-3;
 
 /// Fluid material properties.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -144,33 +134,6 @@ impl Numerics {
             });
         }
         self.solvers.validate()
-    }
-}
-
-/// A signed-distance description of solid geometry: > 0 in the fluid, < 0 in the solid.
-pub trait SignedDistance: Send + Sync {
-    /// Signed distance (m) at `p`.
-    fn signed_distance(&self, p: DVec3) -> f64;
-}
-
-impl SignedDistance for geometry::Geometry {
-    fn signed_distance(&self, p: DVec3) -> f64 {
-        geometry::Geometry::signed_distance(self, p)
-    }
-}
-
-impl SignedDistance for geometry::Shape {
-    fn signed_distance(&self, p: DVec3) -> f64 {
-        geometry::Shape::signed_distance(self, p)
-    }
-}
-
-/// Wraps a closure as a [`SignedDistance`].
-pub struct SdfFn<F>(pub F);
-
-impl<F: Fn(DVec3) -> f64 + Send + Sync> SignedDistance for SdfFn<F> {
-    fn signed_distance(&self, p: DVec3) -> f64 {
-        (self.0)(p)
     }
 }
 
@@ -336,37 +299,6 @@ pub struct FluidSolver {
     vel_shift: f64,
     pub(crate) ib: IbState,
     stats: StepStats,
-}
-
-/// Refines the fraction θ ∈ (0, 1] along `a → b` where `sdf` crosses zero (`sdf(a) > 0 ≥
-/// sdf(b)`), by regula falsi from the linear estimate.
-pub(crate) fn crossing_fraction(
-    sdf: &dyn SignedDistance,
-    a: DVec3,
-    b: DVec3,
-    fa: f64,
-    fb: f64,
-) -> f64 {
-    let (mut lo, mut hi, mut flo, mut fhi) = (0.0f64, 1.0f64, fa, fb);
-    let mut t = fa / (fa - fb);
-    for _ in 0..4 {
-        if !(t > lo && t < hi) {
-            break;
-        }
-        let ft = sdf.signed_distance(a + t * (b - a));
-        if ft.abs() < 1e-14 * (fa.abs() + fb.abs()) {
-            break;
-        }
-        if ft > 0.0 {
-            lo = t;
-            flo = ft;
-        } else {
-            hi = t;
-            fhi = ft;
-        }
-        t = lo + (hi - lo) * flo / (flo - fhi);
-    }
-    t.clamp(THETA_MIN, 1.0)
 }
 
 impl FluidSolver {
@@ -562,7 +494,7 @@ impl FluidSolver {
                 let ijk = fd.ijk(idx);
                 let half = layout.boundary_face(c, ijk).is_some();
                 let wgt = if half { 2.0 * h } else { h };
-                let (lo, hi) = Self::face_cells(&layout, c, ijk);
+                let (lo, hi) = face_cells(&layout, c, ijk);
                 match (lo, hi) {
                     (Some(l), Some(r)) => {
                         if l == r {
@@ -673,35 +605,6 @@ impl FluidSolver {
         // velocity field; start from zero.
         s.p.iter_mut().for_each(|v| *v = 0.0);
         Ok(s)
-    }
-
-    /// The cells on the low and high side of face `ijk` of component `c` (`None` outside).
-    #[inline]
-    pub(crate) fn face_cells(
-        layout: &Layout,
-        c: usize,
-        ijk: [usize; 3],
-    ) -> (Option<usize>, Option<usize>) {
-        let cd = layout.cells();
-        let n = layout.grid.cells[c];
-        let mut lo = ijk;
-        let mut hi = ijk;
-        let l = if ijk[c] > 0 {
-            lo[c] -= 1;
-            Some(cd.idx(lo[0], lo[1], lo[2]))
-        } else if layout.periodic[c] {
-            lo[c] = n - 1;
-            Some(cd.idx(lo[0], lo[1], lo[2]))
-        } else {
-            None
-        };
-        let r = if ijk[c] < n {
-            hi[c] = ijk[c];
-            Some(cd.idx(hi[0], hi[1], hi[2]))
-        } else {
-            None
-        };
-        (l, r)
     }
 
     // ---------------------------------------------------------------- accessors
