@@ -4,5 +4,5 @@ use validation::assert_checks;
 
 #[test]
 fn x1_rod_on_two_posts() {
-    assert_checks(&rodflow_tests::x1_rod_on_two_posts());
+    assert_checks(&validation::cross::x1_rod_on_two_posts());
 }

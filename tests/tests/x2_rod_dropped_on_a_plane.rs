@@ -4,5 +4,5 @@ use validation::assert_checks;
 
 #[test]
 fn x2_rod_dropped_on_a_plane() {
-    assert_checks(&rodflow_tests::x2_rod_dropped_on_a_plane());
+    assert_checks(&validation::cross::x2_rod_dropped_on_a_plane());
 }

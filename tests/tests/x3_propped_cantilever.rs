@@ -4,5 +4,5 @@ use validation::assert_checks;
 
 #[test]
 fn x3_propped_cantilever() {
-    assert_checks(&rodflow_tests::x3_propped_cantilever());
+    assert_checks(&validation::cross::x3_propped_cantilever());
 }

@@ -4,5 +4,5 @@ use validation::assert_checks;
 
 #[test]
 fn x4_rod_at_a_constriction() {
-    assert_checks(&rodflow_tests::x4_rod_at_a_constriction());
+    assert_checks(&validation::cross::x4_rod_at_a_constriction());
 }

@@ -4,5 +4,5 @@ use validation::assert_checks;
 
 #[test]
 fn x5_determinism_across_threads() {
-    assert_checks(&rodflow_tests::x5_determinism_across_threads());
+    assert_checks(&validation::cross::x5_determinism_across_threads());
 }

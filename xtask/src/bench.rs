@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use dem_bonds::bench_cases;
+use bench_cases::dem as dem_cases;
 
 use crate::anchors;
 
@@ -49,7 +49,7 @@ fn dem(root: &Path) -> anyhow::Result<()> {
         "DEM bench 1: LIGGGHTS anchor deck settle.in, {n} spheres (Hertz + history + CDT), Δt = 1e-5 s"
     );
     let t0 = Instant::now();
-    let settled = bench_cases::settled_deck(n, SETTLE_STEPS)?;
+    let settled = dem_cases::settled_deck(n, SETTLE_STEPS)?;
     println!(
         "  settled {SETTLE_STEPS} steps in {:.1} s (wall, default pool); kinetic energy {:.3e} J",
         t0.elapsed().as_secs_f64(),
@@ -73,7 +73,7 @@ fn dem(root: &Path) -> anyhow::Result<()> {
         for (k, &(threads, orientation, _)) in configs.iter().enumerate() {
             let mut sys = settled.clone();
             sys.set_integrate_orientation(orientation);
-            samples[k].push(bench_cases::sphere_steps_per_second(
+            samples[k].push(dem_cases::sphere_steps_per_second(
                 &mut sys,
                 TIMED_STEPS,
                 threads,
@@ -146,13 +146,13 @@ fn dem(root: &Path) -> anyhow::Result<()> {
     }
 
     println!("DEM bench 2: 1000 rods × 20 bonded spheres settling in a box");
-    let base = bench_cases::rods_system(1000, 20)?;
+    let base = dem_cases::rods_system(1000, 20)?;
     let mut warm = base.clone();
     warm.advance(2000)?;
     let mut rod_rates = Vec::new();
     for threads in [1, 2] {
         let mut sys = warm.clone();
-        let r = bench_cases::sphere_steps_per_second(&mut sys, TIMED_STEPS, threads)?;
+        let r = dem_cases::sphere_steps_per_second(&mut sys, TIMED_STEPS, threads)?;
         println!("  rodflow rods, {threads} thread(s): {r:.4e} sphere-steps/s");
         rod_rates.push(r);
     }
@@ -164,7 +164,7 @@ fn dem(root: &Path) -> anyhow::Result<()> {
     println!("neighbour-list build (linked cells, constant density): O(N) check");
     let mut prev: Option<(usize, f64)> = None;
     for n in [1_000, 10_000, 100_000] {
-        let s = bench_cases::neighbor_build_seconds(n, 5, 1)?;
+        let s = dem_cases::neighbor_build_seconds(n, 5, 1)?;
         let per = s / n as f64 * 1e9;
         match prev {
             Some((_, p)) => println!(
@@ -183,7 +183,7 @@ fn dem(root: &Path) -> anyhow::Result<()> {
 }
 
 fn fluid(root: &Path) -> anyhow::Result<()> {
-    use fluid_ib::bench_cases as fb;
+    use bench_cases::fluid as fb;
     let cfg = fb::CavityConfig::anchor();
     println!(
         "fluid bench 1: 3D lid-driven cavity {n}³, Re = 10, Δt = {dt} s, {steps} steps, pressure tolerance {tol:e}",

@@ -1,40 +1,10 @@
-//! `cargo xtask validate`: runs every crate's validation cases, prints the table, writes
-//! `target/validation/report.json` and `docs/validation.md`.
+//! `cargo xtask validate`: runs every validation suite ([`validation::suites`]), prints the
+//! table, writes `target/validation/report.json` and `docs/validation.md`.
 
 use std::path::Path;
 use std::time::Instant;
 
-use validation::Check;
-
-/// One crate's validation suite: a name and the function producing its checks.
-pub struct Suite {
-    /// Crate name.
-    pub name: &'static str,
-    /// Runs all of the crate's cases.
-    pub run: fn() -> Vec<Check>,
-}
-
-/// Every validation suite of the workspace, in dependency order.
-pub fn suites() -> Vec<Suite> {
-    vec![
-        Suite {
-            name: "contact-hertz",
-            run: contact_hertz::validation::all,
-        },
-        Suite {
-            name: "dem-bonds",
-            run: dem_bonds::validation::all,
-        },
-        Suite {
-            name: "rodflow-tests (DEM end to end)",
-            run: rodflow_tests::all,
-        },
-        Suite {
-            name: "fluid-ib",
-            run: fluid_ib::validation::all,
-        },
-    ]
-}
+use validation::{Check, suites};
 
 /// Formats checks as a text table with columns sized to their contents.
 pub fn text_table(checks: &[Check]) -> String {

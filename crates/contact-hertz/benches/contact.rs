@@ -1,12 +1,12 @@
 //! Cost of one contact evaluation (the DEM hot loop): kinematics + `contact_force`, sphere–sphere
 //! and sphere–wall through the geometry crate.
 
-use contact_hertz::validation::anchor_material;
 use contact_hertz::{ContactKinematics, PairCoefficients, TangentialHistory, contact_force};
 use criterion::{Criterion, criterion_group, criterion_main};
 use geometry::{ConstrictionSpec, Geometry};
 use glam::DVec3;
 use std::hint::black_box;
+use validation::contact::anchor_material;
 
 fn bench(c: &mut Criterion) {
     let m = anchor_material(0.3, 0.5, 0.1);

@@ -12,10 +12,10 @@
 //!
 //! File names refer to repository CFDEMproject/LIGGGHTS-PUBLIC (revision 84ba3d7, the 3.8
 //! series). Every convention below was also checked against the installed LIGGGHTS 3.8.0
-//! executable: the decks and dumps in `tests/data/liggghts/` (an oblique sphere–wall impact with
-//! spin, an oblique collision of two unlike spheres with spin, a sphere rolling and slipping on a
-//! floor under gravity, all with CDT) are reproduced by [`validation::MiniDem`] with this crate's
-//! laws to round-off (max |Δω| ≈ 5e-14 rad/s over 4000 steps; test `liggghts_trajectories`).
+//! executable: three LIGGGHTS runs (an oblique sphere–wall impact with spin, an oblique
+//! collision of two unlike spheres with spin, a sphere rolling and slipping on a floor under
+//! gravity, all with CDT) are reproduced with this crate's laws to round-off (max |Δω| ≈ 5e-14
+//! rad/s over 4000 steps; validation row E1, from the workspace's validation crate).
 //!
 //! With overlap δ, `s = √(R* δ)` (the one square root of the normal law):
 //!
@@ -110,8 +110,6 @@
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
-
-pub mod validation;
 
 /// `√(5/6)`, the factor of LIGGGHTS' Hertz damping coefficient.
 const SQRT_FIVE_SIXTHS: f64 = 0.912_870_929_175_276_9;

@@ -1,7 +1,6 @@
 //! Property and unit tests of the contact laws: conservation, objectivity, pair symmetry,
 //! Coulomb bound, input validation, and wall contacts through the geometry crate.
 
-use contact_hertz::validation::{self as cases, geometry_targets, wall_rebound};
 use contact_hertz::{
     ContactError, ContactKinematics, Material, PairCoefficients, TangentialHistory,
     beta_from_restitution, contact_force, rayleigh_time, restitution_from_beta,
@@ -9,6 +8,7 @@ use contact_hertz::{
 use geometry::SurfaceContact;
 use glam::{DQuat, DVec3};
 use proptest::prelude::*;
+use validation::contact::{geometry_targets, wall_rebound};
 
 fn mat(e: f64, mu: f64, mu_r: f64) -> Material {
     Material {
@@ -527,16 +527,4 @@ fn rayleigh_time_of_anchor_material() {
         (t - 1.88890e-4).abs() < 1e-3 * 1.88890e-4,
         "reference 1.88890e-4 s, measured {t}, tolerance 0.1 %"
     );
-}
-
-#[test]
-fn all_cases_have_a_prefix() {
-    let all = cases::all();
-    for p in ["A1 ", "A2 ", "A3 ", "A4 ", "A5 ", "E1 "] {
-        assert!(
-            all.iter().any(|c| c.case.starts_with(p)),
-            "no case starting with {p}"
-        );
-    }
-    assert!(all.iter().all(|c| c.pass()), "a validation case fails");
 }

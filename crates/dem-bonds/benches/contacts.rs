@@ -1,12 +1,12 @@
 //! Contact evaluation alone on the LIGGGHTS anchor deck, settled and stepped by the contact-only
-//! driver (`bench_cases::contact_only_step`: serial velocity Verlet without orientation, plus
+//! driver (`bench_cases::dem::contact_only_step`: serial velocity Verlet without orientation, plus
 //! `ContactModel::accumulate` with its neighbour rebuilds): sphere-steps per second, 1 and 2
 //! threads.
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::DVec3;
 
-use dem_bonds::bench_cases;
+use bench_cases::dem;
 
 const STEPS: u64 = 50;
 
@@ -15,18 +15,16 @@ fn contacts(c: &mut Criterion) {
     let settle_steps: u64 = std::env::var("RODFLOW_SETTLE_STEPS")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(bench_cases::DECK_SETTLE_STEPS);
+        .unwrap_or(dem::DECK_SETTLE_STEPS);
     let t0 = std::time::Instant::now();
-    let (mut s, mut model) =
-        bench_cases::settled_deck_contacts(bench_cases::DECK_SPHERES, settle_steps);
+    let (mut s, mut model) = dem::settled_deck_contacts(dem::DECK_SPHERES, settle_steps);
     let builds0 = model.neighbor().builds();
     let mut rebuilds = 0;
     for _ in 0..1000 {
-        rebuilds += bench_cases::contact_only_step(&mut model, &mut s, bench_cases::DECK_DT, g)
-            .rebuilt as u64;
+        rebuilds += dem::contact_only_step(&mut model, &mut s, dem::DECK_DT, g).rebuilt as u64;
     }
     let _ = builds0;
-    let st = bench_cases::contact_only_step(&mut model, &mut s, bench_cases::DECK_DT, g);
+    let st = dem::contact_only_step(&mut model, &mut s, dem::DECK_DT, g);
     let ke: f64 = (0..s.len())
         .map(|k| 0.5 * s.mass[k] * s.velocity[k].length_squared())
         .sum();
@@ -55,7 +53,7 @@ fn contacts(c: &mut Criterion) {
                 |(m, sp)| {
                     pool.install(|| {
                         for _ in 0..STEPS {
-                            bench_cases::contact_only_step(m, sp, bench_cases::DECK_DT, g);
+                            dem::contact_only_step(m, sp, dem::DECK_DT, g);
                         }
                     })
                 },

@@ -2,7 +2,7 @@
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 
-use dem_bonds::bench_cases;
+use bench_cases::dem;
 
 fn neighbor_build(c: &mut Criterion) {
     let pool = rayon::ThreadPoolBuilder::new()
@@ -12,10 +12,10 @@ fn neighbor_build(c: &mut Criterion) {
     let mut g = c.benchmark_group("neighbor_build");
     g.sample_size(20);
     for n in [1_000usize, 10_000, 100_000] {
-        let (x, r, id) = bench_cases::neighbor_pack(n, 1);
-        let side = bench_cases::neighbor_pack_side(n);
-        let walls = bench_cases::open_box(side, side);
-        let mut nl = dem_bonds::neighbor::NeighborList::new(bench_cases::DECK_SKIN);
+        let (x, r, id) = dem::neighbor_pack(n, 1);
+        let side = dem::neighbor_pack_side(n);
+        let walls = dem::open_box(side, side);
+        let mut nl = dem_bonds::neighbor::NeighborList::new(dem::DECK_SKIN);
         nl.build(&x, &r, &id, &walls);
         eprintln!(
             "neighbor_build N = {n}: {} pairs ({:.2} per sphere), {} wall candidates",

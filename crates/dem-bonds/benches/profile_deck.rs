@@ -6,7 +6,7 @@
 
 use glam::DVec3;
 
-use dem_bonds::bench_cases;
+use bench_cases::dem;
 
 fn env(name: &str, default: u64) -> u64 {
     std::env::var(name)
@@ -58,15 +58,15 @@ fn ctx_switches() -> (u64, u64) {
 /// sphere-step (timed steps only) and CPU ns per sphere-step (including the warm-up).
 fn timed(label: &str, sys: &mut dem_bonds::DemSystem, steps: u64, threads: usize) {
     let c0 = cpu_seconds();
-    let rate = bench_cases::sphere_steps_per_second(sys, steps, threads).expect("run");
+    let rate = dem::sphere_steps_per_second(sys, steps, threads).expect("run");
     let cpu = cpu_seconds() - c0;
-    let ss = sys.spheres().len() as f64 * (steps + bench_cases::WARMUP_STEPS) as f64;
+    let ss = sys.spheres().len() as f64 * (steps + dem::WARMUP_STEPS) as f64;
     let c = sys.contact_stats().unwrap_or_default();
     println!(
         "{label}, {threads} thread(s), {steps} steps: {rate:.3e} sphere-steps/s ({:.1} ns wall, {:.1} ns CPU per sphere-step incl. {} warm-up steps); {} pair, {} wall contacts",
         1e9 / rate,
         cpu / ss * 1e9,
-        bench_cases::WARMUP_STEPS,
+        dem::WARMUP_STEPS,
         c.pair_contacts,
         c.wall_contacts,
     );
@@ -80,7 +80,7 @@ fn main() {
     let threads = env("RODFLOW_THREADS", 1) as usize;
     if env("RODFLOW_SYSTEM", 0) == 4 {
         // Bench 2 (1000 rods × 20 spheres after 2000 warm-up steps), 1, 2, 1, 2 threads.
-        let mut warm = bench_cases::rods_system(1000, 20).expect("rods");
+        let mut warm = dem::rods_system(1000, 20).expect("rods");
         warm.advance(2000).expect("warm-up");
         for threads in [1, 2, 1, 2] {
             let mut sys = warm.clone();
@@ -89,7 +89,7 @@ fn main() {
         return;
     }
     if env("RODFLOW_SYSTEM", 0) == 5 {
-        let settled = bench_cases::settled_deck(bench_cases::DECK_SPHERES, 15_000).expect("deck");
+        let settled = dem::settled_deck(dem::DECK_SPHERES, 15_000).expect("deck");
         for threads in [1usize, 2, 1, 2] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -137,7 +137,7 @@ fn main() {
     if env("RODFLOW_SYSTEM", 0) == 3 {
         // The full DemSystem on the settled deck (as `cargo xtask bench dem`): RODFLOW_THREADS
         // (a comma list of thread counts), or 1, 2, 1, 2 threads on clones of one settled state when it is unset.
-        let settled = bench_cases::settled_deck(bench_cases::DECK_SPHERES, 15_000).expect("deck");
+        let settled = dem::settled_deck(dem::DECK_SPHERES, 15_000).expect("deck");
         let list: Vec<usize> = match std::env::var("RODFLOW_THREADS") {
             Ok(t) => t.split(',').filter_map(|x| x.trim().parse().ok()).collect(),
             Err(_) => vec![1, 2, 1, 2],
@@ -151,18 +151,18 @@ fn main() {
     if matches!(env("RODFLOW_SYSTEM", 0), 1 | 2) {
         // The full DemSystem step on the deck from insertion (falling spheres, few contacts;
         // the deck's 20000 steps settle it).
-        let mut sys = bench_cases::deck_system(bench_cases::DECK_SPHERES).expect("deck");
+        let mut sys = dem::deck_system(dem::DECK_SPHERES).expect("deck");
         timed("DemSystem from insertion", &mut sys, steps, threads);
         return;
     }
     if env("RODFLOW_FRESH", 0) == 1 {
         // The contact-only driver on the deck at insertion (compare with RODFLOW_SYSTEM=1).
-        let mut s = bench_cases::deck_spheres(bench_cases::DECK_SPHERES);
-        let mut model = bench_cases::deck_contact_model();
+        let mut s = dem::deck_spheres(dem::DECK_SPHERES);
+        let mut model = dem::deck_contact_model();
         let g = DVec3::new(0.0, 0.0, -9.81);
         let (c0, t0) = (cpu_seconds(), std::time::Instant::now());
         for _ in 0..steps {
-            bench_cases::contact_only_step(&mut model, &mut s, bench_cases::DECK_DT, g);
+            dem::contact_only_step(&mut model, &mut s, dem::DECK_DT, g);
         }
         let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);
         let ss = s.len() as f64 * steps as f64;
@@ -173,10 +173,7 @@ fn main() {
         );
         return;
     }
-    let (mut s, mut model) = bench_cases::settled_deck_contacts(
-        bench_cases::DECK_SPHERES,
-        bench_cases::DECK_SETTLE_STEPS,
-    );
+    let (mut s, mut model) = dem::settled_deck_contacts(dem::DECK_SPHERES, dem::DECK_SETTLE_STEPS);
     let g = DVec3::new(0.0, 0.0, -9.81);
     if env("RODFLOW_SORT", 0) == 1 {
         // Storage in the neighbour list's cell order (what a periodic spatial sort gives).
@@ -213,10 +210,7 @@ fn main() {
     let (c0, t0) = (cpu_seconds(), std::time::Instant::now());
     let rebuilds: u64 = pool.install(|| {
         (0..steps)
-            .map(|_| {
-                bench_cases::contact_only_step(&mut model, &mut s, bench_cases::DECK_DT, g).rebuilt
-                    as u64
-            })
+            .map(|_| dem::contact_only_step(&mut model, &mut s, dem::DECK_DT, g).rebuilt as u64)
             .sum()
     });
     let (wall, cpu) = (t0.elapsed().as_secs_f64(), cpu_seconds() - c0);

@@ -4,14 +4,14 @@
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 
-use dem_bonds::bench_cases;
+use bench_cases::dem;
 
 const STEPS: u64 = 50;
 const WARMUP: u64 = 2000;
 
 fn rods(c: &mut Criterion) {
     let t0 = std::time::Instant::now();
-    let mut sys = bench_cases::rods_system(1000, 20).expect("rods");
+    let mut sys = dem::rods_system(1000, 20).expect("rods");
     sys.advance(WARMUP).expect("warm-up");
     let st = sys.contact_stats().unwrap_or_default();
     eprintln!(

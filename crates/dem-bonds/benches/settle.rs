@@ -8,7 +8,7 @@
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 
-use dem_bonds::bench_cases;
+use bench_cases::dem;
 
 const STEPS: u64 = 50;
 
@@ -16,9 +16,9 @@ fn settle(c: &mut Criterion) {
     let settle_steps: u64 = std::env::var("RODFLOW_SETTLE_STEPS")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(bench_cases::DECK_SETTLE_STEPS);
+        .unwrap_or(dem::DECK_SETTLE_STEPS);
     let t0 = std::time::Instant::now();
-    let sys = bench_cases::settled_deck(bench_cases::DECK_SPHERES, settle_steps).expect("deck");
+    let sys = dem::settled_deck(dem::DECK_SPHERES, settle_steps).expect("deck");
     let st = sys.contact_stats().unwrap_or_default();
     eprintln!(
         "settled {} spheres in {settle_steps} steps ({:.1} s): {} pair + {} wall contacts, KE {:.3e} J",

@@ -18,8 +18,6 @@
 //!   [`error::DemError::TimeStepTooLarge`] unless the config overrides.
 //! * [`error`] — typed errors naming field and value; [`error::DemError::Unstable`] names the
 //!   step, sphere and dominant force channel of a blow-up.
-//! * [`validation`] — REFERENCES B1–B6 as [`::validation::Check`]s (the lumped chain versus
-//!   the continuum beam is derived there).
 //! * [`spheres`] — structure-of-arrays storage with stable ids.
 //!
 //! Results are bitwise identical for any number of rayon threads and any storage order of the
@@ -73,7 +71,6 @@
 //! # Ok::<(), dem_bonds::DemError>(())
 //! ```
 
-pub mod bench_cases;
 pub mod bonds;
 pub mod contacts;
 pub mod error;
@@ -84,7 +81,6 @@ pub mod rod;
 pub mod spheres;
 pub mod system;
 pub mod timestep;
-pub mod validation;
 
 pub use bonds::{Bond, BondLoads, BondParams, BondState};
 pub use error::{DemError, ForceChannel, Owner};

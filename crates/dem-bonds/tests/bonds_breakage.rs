@@ -1,9 +1,9 @@
 //! Optional bond breakage by peak stress: σ = T/A + |M_b| r_b/I, τ = |F_t|/A + |M_t| r_b/J.
 
-use dem_bonds::validation::{RADIUS, config, material, sphere_mass, straight_rod};
 use dem_bonds::{BondBreakage, DemSystem, estimate_time_step};
 use glam::DVec3;
 use std::f64::consts::PI;
+use validation::bonds::{RADIUS, config, material, sphere_mass, straight_rod};
 use validation::{Check, Tolerance, assert_checks};
 
 /// Ramps a tip load `dir · F_ref · t/T` on a 5-sphere cantilever (clamped sphere 0) with

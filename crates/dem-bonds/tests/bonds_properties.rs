@@ -3,10 +3,10 @@
 //! independence of the sphere storage order.
 
 use dem_bonds::bonds::{BondEnd, BondParams, BondState, EndMass, evaluate};
-use dem_bonds::validation::{RADIUS, config, material};
 use dem_bonds::{Centreline, DemSystem, RodSpec, estimate_time_step};
 use glam::{DQuat, DVec3};
 use proptest::prelude::*;
+use validation::bonds::{RADIUS, config, material};
 
 /// A rod along a random zig-zag polyline (bends ≤ 40° so non-neighbours never overlap).
 fn polyline_rod(n: usize, bends: &[(f64, f64)]) -> RodSpec {
@@ -68,7 +68,7 @@ fn unit_quat() -> impl Strategy<Value = DQuat> {
 }
 
 fn end_mass() -> EndMass {
-    let m = dem_bonds::validation::sphere_mass();
+    let m = validation::bonds::sphere_mass();
     EndMass {
         radius: RADIUS,
         mass: m,

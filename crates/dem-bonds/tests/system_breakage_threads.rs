@@ -3,7 +3,7 @@
 //! trajectories are bitwise identical on 1 and 2 rayon threads (a bond breaking rebuilds the
 //! neighbour list mid-step; no contact history may be advanced twice).
 
-use dem_bonds::bench_cases::{DECK_RADIUS, deck_config, rods_material};
+use bench_cases::dem::{DECK_RADIUS, deck_config, rods_material};
 use dem_bonds::{BondBreakage, Centreline, DemSystem, RodSpec};
 use glam::DVec3;
 

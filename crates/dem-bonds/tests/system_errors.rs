@@ -1,12 +1,12 @@
 //! Bad input gets a typed error naming the field and the value; a blow-up stops with a
 //! diagnosis (step, sphere, force channel).
 
-use dem_bonds::validation::{config, material, straight_rod};
 use dem_bonds::{
     Centreline, Criterion, DemError, DemSystem, ForceChannel, FreeSphereSpec, Owner, RodSpec,
     estimate_time_step,
 };
 use glam::DVec3;
+use validation::bonds::{config, material, straight_rod};
 
 fn ok_dt(rods: &[RodSpec]) -> f64 {
     0.5 * estimate_time_step(&[material(0.0)], rods, &[])

@@ -1,4 +1,4 @@
-//! Criterion benches of issue #3 (DESIGN §6), cases from [`fluid_ib::bench_cases`]:
+//! Criterion benches of issue #3 (DESIGN §6), cases from [`bench_cases::fluid`]:
 //!
 //! * `cavity3d/{n}³/{t}t`: one time step of the anchor cavity (`anchors/openfoam/cavity3d`:
 //!   Re = 10, Δt = 1 ms, pressure tolerance 1e-6) on a developed flow (10 warm-up steps),
@@ -12,8 +12,8 @@
 
 use std::time::{Duration, Instant};
 
+use bench_cases::fluid::{CavityConfig, MicrochannelConfig, cavity3d_solver, run_microchannel};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use fluid_ib::bench_cases::{CavityConfig, MicrochannelConfig, cavity3d_solver, run_microchannel};
 use fluid_ib::grid::Dims;
 use fluid_ib::stencil::Stencil;
 

@@ -1,11 +1,11 @@
 //! Profiling driver (not a criterion bench) for `perf record` / `valgrind --tool=callgrind`
 //! and quick figures. `RODFLOW_CASE=cavity` (default) runs the anchor cavity
 //! (`RODFLOW_N` cells per edge, default 64; `RODFLOW_STEPS`, default 100) and prints the
-//! [`fluid_ib::bench_cases::CavityFigures`]; `RODFLOW_CASE=channel` runs the issue's
+//! [`bench_cases::fluid::CavityFigures`]; `RODFLOW_CASE=channel` runs the issue's
 //! microchannel to steady state. `RODFLOW_THREADS` (default 1) sizes the rayon pool;
 //! `RODFLOW_FOAM=<case>/0.1/U` also prints the centreline agreement with icoFoam.
 
-use fluid_ib::bench_cases::{
+use bench_cases::fluid::{
     CAVITY_LENGTH, CavityConfig, LID_SPEED, MicrochannelConfig, cavity3d_solver,
     centreline_profiles, compare_profiles, read_foam_vector_field, read_icofoam_log, run_cavity3d,
     run_microchannel,
@@ -339,7 +339,7 @@ fn helmholtz(n: usize) {
 /// Wall time per call of the stencil kernels on the cavity's x-momentum operator, on 1 and 2
 /// threads (parallel efficiency of the kernels alone).
 fn kernels(n: usize) {
-    use fluid_ib::bench_cases::in_pool;
+    use bench_cases::fluid::in_pool;
     use fluid_ib::stencil::{axpy, dot};
     use std::time::Instant;
     let a = u_operator(n);
@@ -382,7 +382,7 @@ fn kernels(n: usize) {
 /// Cost of a parallel region after a serial gap: a rayon worker that found no work for a
 /// while sleeps and must be woken, so short regions after a gap run mostly on the caller.
 fn wake() {
-    use fluid_ib::bench_cases::in_pool;
+    use bench_cases::fluid::in_pool;
     use rayon::prelude::*;
     use std::time::Instant;
     let n = 262_144;

@@ -12,8 +12,6 @@
 //! * Linear solvers behind [`LinearSolver`]: faer sparse Cholesky (symbolic once, numeric
 //!   refactorisation on change, reused workspace) and matrix-free geometric multigrid
 //!   (stand-alone or as a CG preconditioner), chosen by size ([`SolverKind::Auto`]).
-//! * [`validation`]: REFERENCES.md §C cases C1–C7 (plus IB smoothness and a touching sphere
-//!   pair) as [`::validation::Check`] rows, [`validation::all`] for `cargo xtask validate`.
 //!
 //! Parallel kernels (rayon) are deterministic: reductions use fixed chunks and Gauss–Seidel
 //! sweeps update planes in a fixed phase order, so results are bitwise identical for any
@@ -52,7 +50,6 @@
 
 pub mod advection;
 pub mod bc;
-pub mod bench_cases;
 pub mod direct;
 pub mod error;
 pub mod grid;
@@ -61,7 +58,6 @@ pub mod linsolve;
 mod mask;
 pub mod solver;
 pub mod stencil;
-pub mod validation;
 
 pub use bc::{BoundaryConditions, FaceBc, InflowProfile, duct_flow_rate, duct_velocity};
 pub use error::{FluidError, Result};

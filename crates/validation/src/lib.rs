@@ -1,10 +1,21 @@
-//! Validation-case records shared by rodflow's solver crates, their tests and
-//! `cargo xtask validate`.
+//! rodflow's validation: the [`Check`] record (reference, measured, tolerance) and every
+//! validation case of the workspace, by area, for the tests and `cargo xtask validate`.
 //!
-//! Each solver crate exposes its validation cases as functions returning [`Check`]s; the crate's
-//! tests assert them with [`assert_checks`], and `cargo xtask validate` tabulates the same
-//! checks into `docs/validation.md` and `target/validation/report.json`. One source of truth:
-//! a case cannot pass in the report and fail in the tests or the other way round.
+//! * [`contact`] — REFERENCES.md §A (A1–A5) with contact-hertz's laws and a minimal DEM, and
+//!   the E1 replays of LIGGGHTS 3.8.0 trajectories.
+//! * [`bonds`] — REFERENCES.md B1–B6 (bond mechanics of dem-bonds).
+//! * [`cross`] — X1–X5, end to end through the DEM: bonds, Hertz contacts, walls and gravity
+//!   together.
+//! * [`fluid`] — REFERENCES.md §C (C1–C7, IB smoothness, a touching sphere pair) with fluid-ib.
+//!
+//! Each case is a function returning [`Check`]s and each area has an `all()`; [`suites`] lists
+//! the areas in report order. The crate's tests assert the cases with [`assert_checks`] and
+//! `cargo xtask validate` tabulates the same `all()` functions into `docs/validation.md` and
+//! `target/validation/report.json`. One source of truth: a case cannot pass in the report and
+//! fail in the tests or the other way round.
+//!
+//! The solver crates do not depend on this crate (it depends on them); their own tests use
+//! [`Check`] and [`assert_checks`] through a dev-dependency.
 //!
 //! ```
 //! use validation::{Check, Tolerance, assert_checks};
@@ -12,153 +23,48 @@
 //! assert!(c.pass());
 //! assert!((c.error() - 0.004).abs() < 1e-12);
 //! assert_checks(&[c]);
+//! // The suites `cargo xtask validate` runs, in report order.
+//! let names: Vec<_> = validation::suites().iter().map(|s| s.name).collect();
+//! assert_eq!(names.len(), 4);
+//! assert!(names[0].starts_with("contact"));
 //! ```
 
-use serde::Serialize;
+mod check;
 
-/// How a measured value is compared with its reference.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub enum Tolerance {
-    /// `|measured − reference| / |reference| ≤ tol`.
-    Relative(f64),
-    /// `|measured − reference| ≤ tol`.
-    Absolute(f64),
-    /// `measured ≥ reference` (a lower bound, e.g. an observed order of accuracy); tolerance 0.
-    AtLeast,
-    /// `measured ≤ reference` (an upper bound, e.g. a residual).
-    AtMost,
+pub mod bonds;
+pub mod contact;
+pub mod cross;
+pub mod fluid;
+
+pub use check::{Check, Row, Tolerance, assert_checks};
+
+/// One area's validation suite: a name and the function producing its checks.
+#[derive(Debug, Clone, Copy)]
+pub struct Suite {
+    /// Area name (with the crate it validates), e.g. `"fluid (fluid-ib)"`.
+    pub name: &'static str,
+    /// Runs all of the area's cases.
+    pub run: fn() -> Vec<Check>,
 }
 
-/// One validated quantity: a reference value (closed form or published table), the measured
-/// value and the tolerance.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Check {
-    /// Case name, e.g. `"B2 cantilever tip load"` (REFERENCES.md numbering first).
-    pub case: String,
-    /// Quantity and unit, e.g. `"tip deflection (m)"`.
-    pub quantity: String,
-    /// Reference value.
-    pub reference: f64,
-    /// Measured value.
-    pub measured: f64,
-    /// Comparison rule.
-    pub tolerance: Tolerance,
-}
-
-impl Check {
-    /// A check from its parts.
-    pub fn new(
-        case: impl Into<String>,
-        quantity: impl Into<String>,
-        reference: f64,
-        measured: f64,
-        tolerance: Tolerance,
-    ) -> Self {
-        Self {
-            case: case.into(),
-            quantity: quantity.into(),
-            reference,
-            measured,
-            tolerance,
-        }
-    }
-
-    /// The error in the tolerance's own measure (relative, absolute, or signed margin for
-    /// bounds). NaN measured values give NaN.
-    pub fn error(&self) -> f64 {
-        match self.tolerance {
-            Tolerance::Relative(_) => (self.measured - self.reference).abs() / self.reference.abs(),
-            Tolerance::Absolute(_) => (self.measured - self.reference).abs(),
-            Tolerance::AtLeast => self.reference - self.measured,
-            Tolerance::AtMost => self.measured - self.reference,
-        }
-    }
-
-    /// The tolerance value (0 for bounds).
-    pub fn tolerance_value(&self) -> f64 {
-        match self.tolerance {
-            Tolerance::Relative(t) | Tolerance::Absolute(t) => t,
-            Tolerance::AtLeast | Tolerance::AtMost => 0.0,
-        }
-    }
-
-    /// True when the measured value is finite and within tolerance.
-    pub fn pass(&self) -> bool {
-        let e = self.error();
-        self.measured.is_finite() && e.is_finite() && e <= self.tolerance_value()
-    }
-
-    /// A one-line human-readable description with reference, measured, error and tolerance.
-    pub fn describe(&self) -> String {
-        let rule = match self.tolerance {
-            Tolerance::Relative(t) => {
-                format!("relative error {:.3e} (tolerance {t:.3e})", self.error())
-            }
-            Tolerance::Absolute(t) => {
-                format!("absolute error {:.3e} (tolerance {t:.3e})", self.error())
-            }
-            Tolerance::AtLeast => "must be ≥ reference".to_string(),
-            Tolerance::AtMost => "must be ≤ reference".to_string(),
-        };
-        format!(
-            "{} — {}: reference {:.6e}, measured {:.6e}, {} → {}",
-            self.case,
-            self.quantity,
-            self.reference,
-            self.measured,
-            rule,
-            if self.pass() { "pass" } else { "FAIL" }
-        )
-    }
-
-    /// The row as written to `report.json`: keys `case, quantity, reference, measured, error,
-    /// tolerance, pass`.
-    pub fn to_row(&self) -> Row {
-        Row {
-            case: self.case.clone(),
-            quantity: self.quantity.clone(),
-            reference: self.reference,
-            measured: self.measured,
-            error: self.error(),
-            tolerance: self.tolerance_value(),
-            pass: self.pass(),
-        }
-    }
-}
-
-/// A serialisable report row (exactly the keys of `target/validation/report.json`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Row {
-    /// Case name.
-    pub case: String,
-    /// Quantity and unit.
-    pub quantity: String,
-    /// Reference value.
-    pub reference: f64,
-    /// Measured value.
-    pub measured: f64,
-    /// Error in the tolerance's measure.
-    pub error: f64,
-    /// Tolerance.
-    pub tolerance: f64,
-    /// Within tolerance.
-    pub pass: bool,
-}
-
-/// Panics with every failing check described (reference, measured, error, tolerance); prints
-/// all checks so a passing test log still shows the measured values.
-pub fn assert_checks(checks: &[Check]) {
-    assert!(!checks.is_empty(), "a validation case produced no checks");
-    let mut failed = Vec::new();
-    for c in checks {
-        println!("{}", c.describe());
-        if !c.pass() {
-            failed.push(c.describe());
-        }
-    }
-    assert!(
-        failed.is_empty(),
-        "validation failed:\n{}",
-        failed.join("\n")
-    );
+/// Every validation suite of the workspace, in dependency order (the order of the report).
+pub fn suites() -> Vec<Suite> {
+    vec![
+        Suite {
+            name: "contact (contact-hertz)",
+            run: contact::all,
+        },
+        Suite {
+            name: "bonds (dem-bonds)",
+            run: bonds::all,
+        },
+        Suite {
+            name: "cross (DEM end to end)",
+            run: cross::all,
+        },
+        Suite {
+            name: "fluid (fluid-ib)",
+            run: fluid::all,
+        },
+    ]
 }

@@ -1,5 +1,6 @@
-//! Performance cases of issue #3 as plain functions returning figures, shared by the criterion
-//! benches (`benches/`), the smoke test `tests/bench_cases.rs` and `cargo xtask bench fluid`.
+//! Performance cases of issue #3 as plain functions returning figures, shared by fluid-ib's
+//! criterion benches (`crates/fluid-ib/benches/`), the smoke tests `tests/fluid.rs` and
+//! `cargo xtask bench fluid`.
 //!
 //! * [`run_cavity3d`]: the OpenFOAM anchor `anchors/openfoam/cavity3d` (DESIGN §6) — 3D
 //!   lid-driven cavity, cube of edge 0.1 m, ν = 0.01 m²/s, lid `(1, 0, 0)` on `y = max`,
@@ -12,9 +13,9 @@
 //! * [`run_microchannel`]: a 20 µm × 40 µm duct at h = 0.5 µm driven by a pressure drop or a
 //!   body force, run to steady state (flow rate changing by < 1e-4 per step) with the
 //!   implicit viscous step at large Δt; flow rate against the series solution
-//!   (REFERENCES.md C1, [`crate::duct_flow_rate`]).
+//!   (REFERENCES.md C1, [`fluid_ib::duct_flow_rate`]).
 //!
-//! Pressure tolerance. Ours ([`crate::SolverOptions::pressure_tolerance`]) bounds the
+//! Pressure tolerance. Ours ([`fluid_ib::SolverOptions::pressure_tolerance`]) bounds the
 //! Euclidean residual of the pressure-increment equation relative to its right-hand side,
 //! `‖b − Aδp‖₂ ≤ tol ‖b‖₂`. OpenFOAM's PCG `tolerance` bounds the *normalised* residual
 //! `Σ|b − Ap| / (Σ|Ap − A p̄| + Σ|b − A p̄|)` of the full-pressure equation (`p̄` the mean of
@@ -24,13 +25,17 @@
 //! report in the same form: [`CavityFigures::continuity_error`] is icoFoam's
 //! "time step continuity errors : sum local" (`Δt · ⟨|∇·u|⟩_V`).
 
+// As in fluid-ib: stencil-style loops index several arrays with the same index; NaN-aware
+// negated comparisons (`!(x <= tol)`) are deliberate so that a NaN fails the check.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
 use std::path::Path;
 use std::time::Instant;
 
 use glam::DVec3;
 use validation::{Check, Tolerance};
 
-use crate::{
+use fluid_ib::{
     BoundaryConditions, BoxFace, FaceBc, FluidError, FluidProperties, FluidSolver, Grid, Numerics,
     SolverKind, SolverOptions, TimeScheme, duct_flow_rate,
 };

@@ -1,4 +1,4 @@
-//! Validation cases A1–A5 of REFERENCES.md §A, run with this crate's contact laws and a minimal
+//! Validation cases A1–A5 of REFERENCES.md §A, run with contact-hertz's contact laws and a minimal
 //! one- or two-body DEM ([`MiniDem`]: velocity Verlet for translation and rotation as LIGGGHTS
 //! `fix nve/sphere`, tangential history carried per contact, static [`geometry::Shape`] walls,
 //! gravity). Each case returns [`Check`]s; [`all`] runs them all. [`e1_liggghts_trajectories`]
@@ -9,13 +9,13 @@
 //! aluminium-oxide sphere of Chung & Ooi (2011) test 6 (E = 380 GPa, ν = 0.23,
 //! ρ = 4000 kg/m³, R = 2.55 mm, μ = 0.092, e = 0.98, |v| = 3.9 m/s).
 
-use crate::{
+use crate::{Check, Tolerance};
+use contact_hertz::{
     ContactKinematics, Material, PairCoefficients, TangentialHistory, contact_force,
     hertz_contact_time, hertz_max_overlap,
 };
 use geometry::{FreeSide, Shape, SurfaceContact};
 use glam::DVec3;
-use validation::{Check, Tolerance};
 
 /// Standard gravity (m/s²) used by the cases with gravity.
 pub const G: f64 = 9.81;
@@ -605,7 +605,7 @@ pub fn chung_ooi_material() -> Material {
 /// The closed form assumes a friction impulse `μ ∫F_n dt`; LIGGGHTS caps the spring at
 /// `μ |F_n|`, and a damped Hertz contact ends with a short tensile phase, so the friction
 /// impulse exceeds `μ (1+e) m v_n` as e drops. With the anchor material (E = 5 MPa) at θ = 60°,
-/// v = 0.5 m/s this crate (like LIGGGHTS) gives Δv_x 11.8 % and ω_y' 10.7 % above the closed
+/// v = 0.5 m/s contact-hertz (like LIGGGHTS) gives Δv_x 11.8 % and ω_y' 10.7 % above the closed
 /// form at e = 0.5, μ = 0.3, but +0.08 % / −1.2 % at e = 0.9 (the spin deficit is the lever
 /// `R − δ/2` of a soft contact). The check therefore uses Chung & Ooi's hard, nearly elastic
 /// material.
@@ -826,7 +826,7 @@ pub fn a5_rolling_friction() -> Vec<Check> {
 /// step and, per atom id (1-based, stored at id − 1), `[x, y, z, vx, vy, vz, ωx, ωy, ωz]`.
 pub type DumpFrame = (u64, Vec<[f64; 9]>);
 
-/// Parses a LIGGGHTS dump of the form written by the decks in `tests/data/liggghts/`.
+/// Parses a LIGGGHTS dump of the form written by the decks in `crates/validation/data/liggghts/`.
 pub fn parse_liggghts_dump(text: &str) -> Vec<DumpFrame> {
     let lines: Vec<&str> = text.lines().collect();
     let mut out = Vec::new();
@@ -871,9 +871,9 @@ pub fn parse_liggghts_dump(text: &str) -> Vec<DumpFrame> {
     out
 }
 
-const LIGGGHTS_WALL_OBLIQUE: &str = include_str!("../tests/data/liggghts/wall_oblique.dump");
-const LIGGGHTS_PAIR_OBLIQUE: &str = include_str!("../tests/data/liggghts/pair_oblique.dump");
-const LIGGGHTS_FLOOR_ROLL: &str = include_str!("../tests/data/liggghts/floor_roll.dump");
+const LIGGGHTS_WALL_OBLIQUE: &str = include_str!("../data/liggghts/wall_oblique.dump");
+const LIGGGHTS_PAIR_OBLIQUE: &str = include_str!("../data/liggghts/pair_oblique.dump");
+const LIGGGHTS_FLOOR_ROLL: &str = include_str!("../data/liggghts/floor_roll.dump");
 
 /// Replays a LIGGGHTS 3.8.0 reference run with [`MiniDem`] from its first frame and returns the
 /// largest deviations `(|Δx| m, |Δv| m/s, |Δω| rad/s)` over all frames and atoms.
@@ -924,9 +924,9 @@ fn replay(
 }
 
 /// E1 (REFERENCES §E, LIGGGHTS anchor): trajectories of the LIGGGHTS 3.8.0 decks in
-/// `tests/data/liggghts/` (anchor material, e = 0.3, μ = 0.5, μ_r = 0.1; Hertz + history + CDT)
-/// replayed with [`MiniDem`]: an oblique sphere–wall impact with spin (Δt = 1 µs, 700 steps), an
-/// oblique collision of spheres of 1.5 and 1.0 mm with spins (Δt = 1 µs, 1500 steps), a sphere
+/// `crates/validation/data/liggghts/` (anchor material, e = 0.3, μ = 0.5, μ_r = 0.1; Hertz +
+/// history + CDT) replayed with [`MiniDem`]: an oblique sphere–wall impact with spin (Δt =
+/// 1 µs, 700 steps), an oblique collision of spheres of 1.5 and 1.0 mm with spins (Δt = 1 µs, 1500 steps), a sphere
 /// rolling and slipping on a floor under gravity until CDT has slowed it (Δt = 10 µs,
 /// 4000 steps). Bounds: |Δx| ≤ 1e-12 m, |Δv| ≤ 1e-10 m/s, |Δω| ≤ 1e-8 rad/s (round-off; a
 /// convention change such as the CDT lever `R − δ/2` shows up as |Δω| ~ 0.5 rad/s).

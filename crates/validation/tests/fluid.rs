@@ -1,7 +1,7 @@
 //! Validation cases of REFERENCES.md §C (the same functions `cargo xtask validate` runs).
 
-use ::validation::assert_checks;
-use fluid_ib::validation::{self as cases, DuctCase};
+use validation::assert_checks;
+use validation::fluid::{self as cases, DuctCase};
 
 #[test]
 fn c1_duct_body_force() {

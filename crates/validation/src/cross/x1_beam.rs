@@ -12,7 +12,7 @@
 //! for δ/L = 0.01 (small deflection).
 //!
 //! The rod relaxes under bond damping (β = 0.3), Hertz contact damping (e = 0.5) and the
-//! mass-proportional drag of [`dem_bonds::validation::relax`] (rate 2 ω₁, ω₁ the first
+//! mass-proportional drag of [`crate::bonds::relax`] (rate 2 ω₁, ω₁ the first
 //! bending mode of the span; it vanishes at rest, so it does not change the answer) until the
 //! out-of-balance force is below 1e-7 m_p g.
 //!
@@ -25,7 +25,7 @@
 //! is compared with
 //!
 //! * Euler–Bernoulli `5 q L⁴ / (384 E_b I)`, 3 %;
-//! * the exact lumped chain ([`crate::common::discrete_simply_supported`]; it differs from
+//! * the exact lumped chain ([`crate::cross::common::discrete_simply_supported`]; it differs from
 //!   the continuum by −4e-5 at N = 31: the trapezoid lumping (−1.8e-3) and the shear term
 //!   (+1.7e-3) nearly cancel), 0.2 % (what remains: geometric nonlinearity O((δ/L)²), the
 //!   support spheres sliding on the curved posts, the relaxation residual);
@@ -38,15 +38,17 @@
 //! −4.8e-4) and 2.99987e-4 m (chain, −4.4e-4); support forces +1.1e-6 from N m_p g / 2;
 //! residual 3.4e-9.
 
-use dem_bonds::validation::{Relaxation, relax};
+use crate::bonds::{Relaxation, relax};
+use crate::{Check, Tolerance};
 use dem_bonds::{
     Centreline, DemConfig, DemError, DemSystem, RodMaterial, RodSpec, estimate_time_step,
 };
 use geometry::{FreeSide, Geometry, Shape, Wall};
 use glam::DVec3;
-use validation::{Check, Tolerance};
 
-use crate::common::{G, area_moment, discrete_simply_supported, failed, hertz_force, sphere_mass};
+use crate::cross::common::{
+    G, area_moment, discrete_simply_supported, failed, hertz_force, sphere_mass,
+};
 
 /// Case name.
 pub const CASE: &str = "X1 rod on two posts";

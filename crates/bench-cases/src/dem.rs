@@ -6,12 +6,12 @@
 //! Every case is deterministic (fixed seeds). The figures are sphere-steps per second
 //! (`spheres × steps / wall time`), the unit of the LIGGGHTS comparison.
 
-use crate::error::DemError;
-use crate::material::RodMaterial;
-use crate::neighbor::NeighborList;
-use crate::rod::{Centreline, FreeSphereSpec, RodSpec};
-use crate::spheres::SphereId;
-use crate::system::{DemConfig, DemSystem};
+use dem_bonds::error::DemError;
+use dem_bonds::material::RodMaterial;
+use dem_bonds::neighbor::NeighborList;
+use dem_bonds::rod::{Centreline, FreeSphereSpec, RodSpec};
+use dem_bonds::spheres::SphereId;
+use dem_bonds::system::{DemConfig, DemSystem};
 use geometry::{Geometry, Shape, Wall};
 use glam::DVec3;
 use std::time::Instant;
@@ -341,9 +341,9 @@ pub enum BenchError {
     Dem(#[from] DemError),
 }
 
-/// The deck's spheres at insertion as bare [`Spheres`] (ids 0..n, material 0), for the
-/// contact-only cases.
-pub fn deck_spheres(n: usize) -> crate::spheres::Spheres {
+/// The deck's spheres at insertion as bare [`Spheres`](dem_bonds::Spheres) (ids 0..n,
+/// material 0), for the contact-only cases.
+pub fn deck_spheres(n: usize) -> dem_bonds::spheres::Spheres {
     let centres = random_insertion(
         n,
         DECK_RADIUS,
@@ -351,7 +351,7 @@ pub fn deck_spheres(n: usize) -> crate::spheres::Spheres {
         DVec3::new(0.098, 0.098, 0.198),
         32_452_867,
     );
-    let mut s = crate::spheres::Spheres::default();
+    let mut s = dem_bonds::spheres::Spheres::default();
     let m = 4.0 / 3.0 * std::f64::consts::PI * DECK_RADIUS.powi(3) * 2500.0;
     for (k, x) in centres.into_iter().enumerate() {
         s.id.push(k as SphereId);
@@ -374,8 +374,8 @@ pub fn deck_spheres(n: usize) -> crate::spheres::Spheres {
 }
 
 /// The deck's contact model (walls and skin of settle.in).
-pub fn deck_contact_model() -> crate::contacts::ContactModel {
-    crate::contacts::ContactModel::new(
+pub fn deck_contact_model() -> dem_bonds::contacts::ContactModel {
+    dem_bonds::contacts::ContactModel::new(
         vec![deck_contact_material()],
         open_box(0.1, 0.1),
         deck_contact_material(),
@@ -387,11 +387,11 @@ pub fn deck_contact_model() -> crate::contacts::ContactModel {
 /// orientation): the contact-only driver of the `contacts` bench. `s.force` / `s.torque` must
 /// hold the forces of the current state on entry and hold the new ones on exit.
 pub fn contact_only_step(
-    model: &mut crate::contacts::ContactModel,
-    s: &mut crate::spheres::Spheres,
+    model: &mut dem_bonds::contacts::ContactModel,
+    s: &mut dem_bonds::spheres::Spheres,
     dt: f64,
     g: DVec3,
-) -> crate::contacts::ContactStats {
+) -> dem_bonds::contacts::ContactStats {
     let h = 0.5 * dt;
     for k in 0..s.len() {
         s.velocity[k] += s.force[k] * (h / s.mass[k]);
@@ -425,9 +425,9 @@ pub fn cache_dir() -> std::path::PathBuf {
 
 /// Little-endian binary writer/reader of the contact-only bench state (no extra dependency).
 mod state_file {
-    use crate::contacts::{ContactState, PairHistoryRecord, WallHistoryRecord};
-    use crate::spheres::Spheres;
     use contact_hertz::TangentialHistory;
+    use dem_bonds::contacts::{ContactState, PairHistoryRecord, WallHistoryRecord};
+    use dem_bonds::spheres::Spheres;
     use glam::DVec3;
     use std::io::{self, Read, Write};
 
@@ -543,7 +543,10 @@ mod state_file {
 pub fn settled_deck_contacts(
     n: usize,
     steps: u64,
-) -> (crate::spheres::Spheres, crate::contacts::ContactModel) {
+) -> (
+    dem_bonds::spheres::Spheres,
+    dem_bonds::contacts::ContactModel,
+) {
     let g = DVec3::new(0.0, 0.0, -9.81);
     let mut s = deck_spheres(n);
     let mut model = deck_contact_model();

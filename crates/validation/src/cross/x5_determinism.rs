@@ -24,14 +24,14 @@
 //! Measured (3.5 s for both runs): 0 differing components; up to 394 sphere–sphere contacts;
 //! all seven walls touched.
 
+use crate::{Check, Tolerance};
 use dem_bonds::{
     Centreline, DemConfig, DemError, DemSystem, RodMaterial, RodSpec, estimate_time_step,
 };
 use geometry::{FreeSide, Geometry, Shape, Wall};
 use glam::DVec3;
-use validation::{Check, Tolerance};
 
-use crate::common::G;
+use crate::cross::common::G;
 
 /// Case name.
 pub const CASE: &str = "X5 determinism 1 vs 2 threads";
@@ -257,7 +257,7 @@ pub fn x5_determinism_across_threads() -> Vec<Check> {
     let (a, b, seen) = match run() {
         Ok(x) => x,
         Err(e) => {
-            return crate::common::failed(CASE, "differing components", 0.0, &e);
+            return crate::cross::common::failed(CASE, "differing components", 0.0, &e);
         }
     };
     let mut out = vec![

@@ -29,14 +29,14 @@
 //! 4e-6 without; mean overlap −1.0e-5; kinetic / released energy 6e-27 (the rod is at rest to
 //! round-off).
 
+use crate::{Check, Tolerance};
 use dem_bonds::{
     Centreline, DemConfig, DemError, DemSystem, RodMaterial, RodSpec, estimate_time_step,
 };
 use geometry::{Geometry, Shape, Wall};
 use glam::DVec3;
-use validation::{Check, Tolerance};
 
-use crate::common::{G, failed, hertz_overlap, sphere_mass};
+use crate::cross::common::{G, failed, hertz_overlap, sphere_mass};
 
 /// Case name.
 pub const CASE: &str = "X2 rod dropped on a plane";

@@ -1,10 +1,10 @@
-//! Smoke tests of the bench cases (`fluid_ib::bench_cases`) at tiny sizes, asserting physics
+//! Smoke tests of the bench cases (`bench_cases::fluid`) at tiny sizes, asserting physics
 //! (never speed): the cavity's mass conservation, symmetry, flow structure and continuity;
 //! the OpenFOAM field and log readers and the profile comparison used against icoFoam; the
 //! microchannel's flow rate
 //! against the series solution (REFERENCES.md C1) and its steps to steady state.
 
-use fluid_ib::bench_cases::{
+use bench_cases::fluid::{
     BenchError, CAVITY_LENGTH, CavityConfig, ChannelDrive, LID_SPEED, MicrochannelConfig,
     centreline_profiles, compare_profiles, microchannel_checks, parse_foam_vector_field,
     parse_icofoam_log, run_cavity3d, run_microchannel,

@@ -34,14 +34,14 @@
 //! |P_y|/(M v) 4e-13, energy ratio 0.709; along, last sphere at 110.0 µm (> 105 µm), no wall
 //! contact, tooth clearance ≥ 8.6 µm, P_x conserved to 4e-15.
 
+use crate::{Check, Tolerance};
 use dem_bonds::{
     Centreline, DemConfig, DemError, DemSystem, RodMaterial, RodSpec, estimate_time_step,
 };
 use geometry::{ConstrictionSpec, Geometry};
 use glam::DVec3;
-use validation::{Check, Tolerance};
 
-use crate::common::sphere_mass;
+use crate::cross::common::sphere_mass;
 
 /// Case name.
 pub const CASE: &str = "X4 rod at a pore constriction";
@@ -323,7 +323,7 @@ pub fn x4_rod_at_a_constriction() -> Vec<Check> {
                 ),
             ]);
         }
-        Err(e) => out.extend(crate::common::failed(
+        Err(e) => out.extend(crate::cross::common::failed(
             CASE,
             "across: min clearance (m)",
             -bound,
@@ -370,7 +370,7 @@ pub fn x4_rod_at_a_constriction() -> Vec<Check> {
                 ),
             ]);
         }
-        Err(e) => out.extend(crate::common::failed(
+        Err(e) => out.extend(crate::cross::common::failed(
             CASE,
             "along: smallest sphere x at the end (m)",
             xc,

@@ -2,10 +2,10 @@
 //! wall, the lumped-chain beam references, the total contact force on the spheres and a
 //! failure row for a run that errors.
 
-use dem_bonds::validation::discrete_cantilever;
+use crate::bonds::discrete_cantilever;
+use crate::{Check, Tolerance};
 use dem_bonds::{DemError, DemSystem};
 use glam::DVec3;
-use validation::{Check, Tolerance};
 
 /// Standard gravity (m/s²).
 pub const G: f64 = 9.81;
@@ -50,7 +50,7 @@ pub fn wall_force_resultant(sys: &DemSystem) -> DVec3 {
 }
 
 /// Exact small-deflection answer of the lumped chain (the model of
-/// `dem_bonds::validation::discrete_cantilever`: rigid spheres at spacing `l` joined at the
+/// `crate::bonds::discrete_cantilever`: rigid spheres at spacing `l` joined at the
 /// bond midpoints by a bending spring `k_bending` and a shear spring `k_shear`) on simple
 /// supports at spheres 0 and n = `loads.len() − 1` under transverse point loads `loads[k]`
 /// (the loads on the two support spheres go straight into the supports). Returns the
@@ -61,7 +61,7 @@ pub fn wall_force_resultant(sys: &DemSystem) -> DVec3 {
 /// brings sphere n back to zero.
 ///
 /// ```
-/// use rodflow_tests::common::discrete_simply_supported;
+/// use validation::cross::common::discrete_simply_supported;
 /// // 31 spheres of radius 1 (l = 2), E = 1, ν = 0.3, unit loads: midspan within 1e-4 of
 /// // 5 q L⁴ / (384 E I), q = P / l.
 /// let (r, e, g) = (1.0_f64, 1.0, 1.0 / 2.6);

@@ -11,7 +11,7 @@
 //! frictionless (μ = μ_r = 0): a sticking tip would add an axial force at the lever r_p and
 //! shift the reaction by ≈ 1.5 μ r_p / L (2 % at μ = 0.5). E_b is chosen for a largest
 //! deflection `q L⁴ / (185 E_b I)` of 0.5 % of L. The rod relaxes as in X1 (bond damping,
-//! contact damping and the vanishing drag of [`dem_bonds::validation::relax`]).
+//! contact damping and the vanishing drag of [`crate::bonds::relax`]).
 //!
 //! # References
 //!
@@ -21,12 +21,12 @@
 //! block's reaction is
 //!
 //! * `R = 3 q L / 8 + m_p g / 2` (Euler–Bernoulli propped cantilever), 3 %;
-//! * the exact lumped chain ([`crate::common::discrete_propped_reaction`]; +0.1 % from the
+//! * the exact lumped chain ([`crate::cross::common::discrete_propped_reaction`]; +0.1 % from the
 //!   continuum at N = 21), 0.2 %.
 //!
 //! The reaction is measured as the resultant of the wall contact forces on the rod,
 //! `Σ_k (F_k − m_k g)` over all spheres (bond forces cancel pairwise;
-//! [`crate::common::wall_force_resultant`]), which at rest equals the clamp's complement; the
+//! [`crate::cross::common::wall_force_resultant`]), which at rest equals the clamp's complement; the
 //! same force from the tip's Hertz overlap with the block top, `(4/3) E* √r_p δ^(3/2)`, must
 //! agree with it to 1e-6 (the contact law through the geometry crate's distance; at rest the
 //! contact damping force vanishes).
@@ -35,15 +35,15 @@
 //! +8.1e-4) and 4.93581e-5 N (chain, −1.6e-4); Hertz of the overlap 7e-12 from it; horizontal
 //! wall force exactly 0; one wall contact; residual 1.5e-9.
 
-use dem_bonds::validation::{Relaxation, relax};
+use crate::bonds::{Relaxation, relax};
+use crate::{Check, Tolerance};
 use dem_bonds::{
     Centreline, DemConfig, DemError, DemSystem, RodMaterial, RodSpec, estimate_time_step,
 };
 use geometry::{FreeSide, Geometry, Shape, Wall};
 use glam::DVec3;
-use validation::{Check, Tolerance};
 
-use crate::common::{
+use crate::cross::common::{
     G, area_moment, discrete_propped_reaction, failed, hertz_force, sphere_mass,
     wall_force_resultant,
 };

@@ -1,19 +1,24 @@
-//! Validation cases of REFERENCES.md §C as [`::validation::Check`] rows (used by the crate's
-//! tests and by `cargo xtask validate` through [`all`]).
+//! Validation cases of REFERENCES.md §C (fluid-ib) as [`Check`] rows (asserted by
+//! `tests/fluid.rs`, tabulated by `cargo xtask validate` through [`all`]).
 //!
 //! Each public `cN_*` function runs the case at its reference resolution; the `*_at`
 //! variants take the resolution so the default test suite can run a reduced size with a
 //! stated tolerance where the full one is too slow for it.
 
-use crate::bc::{BoundaryConditions, FaceBc, duct_flow_rate};
-use crate::error::Result;
-use crate::grid::{BoxFace, Grid};
-use crate::ib::SphereKinematics;
-use crate::linsolve::SolverKind;
-use crate::solver::{FluidProperties, FluidSolver, Numerics};
+// As in fluid-ib: stencil-style loops index several arrays with the same index; NaN-aware
+// negated comparisons (`!(x <= tol)`) are deliberate so that a NaN fails the check.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
+use fluid_ib::bc::{BoundaryConditions, FaceBc, duct_flow_rate};
+use fluid_ib::error::Result;
+use fluid_ib::grid::{BoxFace, Grid};
+use fluid_ib::ib::SphereKinematics;
+use fluid_ib::linsolve::SolverKind;
+use fluid_ib::solver::{FluidProperties, FluidSolver, Numerics};
 use geometry::{FreeSide, Shape};
 use glam::DVec3;
-use validation::{Check, Tolerance};
+
+use crate::{Check, Tolerance};
 
 /// How the C1 duct flow is driven and walled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -455,7 +460,7 @@ pub fn c3_cylinder_at(ny: usize) -> Result<CylinderResult> {
         .periodic(2)
         .with(
             BoxFace::XMin,
-            FaceBc::Inflow(crate::bc::InflowProfile::Parabolic { max_speed: um }),
+            FaceBc::Inflow(fluid_ib::bc::InflowProfile::Parabolic { max_speed: um }),
         )
         .with(BoxFace::XMax, FaceBc::Pressure { pressure: 0.0 });
     let cyl = Shape::Cylinder {

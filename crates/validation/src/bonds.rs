@@ -1,6 +1,5 @@
-//! Validation cases B1–B6 of REFERENCES.md (bond mechanics), each returning
-//! [`validation::Check`]s; `tests/bonds_validation.rs` asserts them and `cargo xtask validate`
-//! tabulates [`all`].
+//! Validation cases B1–B6 of REFERENCES.md (bond mechanics of dem-bonds), each returning
+//! [`Check`]s; `tests/bonds.rs` asserts them and `cargo xtask validate` tabulates [`all`].
 //!
 //! # Common set-up
 //!
@@ -49,14 +48,14 @@
 
 use std::f64::consts::PI;
 
-use ::validation::{Check, Tolerance};
+use dem_bonds::error::DemError;
+use dem_bonds::material::RodMaterial;
+use dem_bonds::rod::{Centreline, RodSpec};
+use dem_bonds::system::{DemConfig, DemSystem, estimate_time_step};
+use dem_bonds::timestep::Criterion;
 use glam::{DQuat, DVec3};
 
-use crate::error::DemError;
-use crate::material::RodMaterial;
-use crate::rod::{Centreline, RodSpec};
-use crate::system::{DemConfig, DemSystem, estimate_time_step};
-use crate::timestep::Criterion;
+use crate::{Check, Tolerance};
 
 /// Sphere radius of the validation rods (m).
 pub const RADIUS: f64 = 1e-6;
@@ -698,7 +697,7 @@ fn b6_run(
 /// * axial, β = 0.5: at 0.9× the damped limit the energy decays (max E/E₀ ≤ 1); at
 ///   0.9× the *undamped* limit (2.2× the damped one) it grows — the damping factor matters;
 /// * transverse (shear–rotation–bending) motion, β = 0, against the shear–bending analogue
-///   ([`crate::timestep`]): bounded at 0.9×, growing at 2×. (For a long chain the transverse
+///   ([`dem_bonds::timestep`]): bounded at 0.9×, growing at 2×. (For a long chain the transverse
 ///   limit is 2√(7/10) = 1.67× this per-bond criterion; the per-bond bound is what guarantees
 ///   the √2 margin for any bonded topology.)
 pub fn b6_stable_step() -> Vec<Check> {

@@ -1,7 +1,7 @@
 //! REFERENCES.md B1–B6 (bond mechanics), asserted with the shared `validation` records.
 
-use dem_bonds::validation as v;
 use validation::assert_checks;
+use validation::bonds as v;
 
 #[test]
 fn b1_axial() {
