@@ -9,7 +9,8 @@
 //! * [`fluid`] — REFERENCES.md §C (C1–C7, IB smoothness, a touching sphere pair) with fluid-ib.
 //!
 //! Each case is a function returning [`Check`]s and each area has an `all()`; [`suites`] lists
-//! the areas in report order. The crate's tests assert the cases with [`assert_checks`] and
+//! the areas in report order. The tests assert the cases with [`assert_checks`] (this crate's
+//! `tests/` the A, B and C cases; the cross-crate tests of `rodflow-tests` X1–X5) and
 //! `cargo xtask validate` tabulates the same `all()` functions into `docs/validation.md` and
 //! `target/validation/report.json`. One source of truth: a case cannot pass in the report and
 //! fail in the tests or the other way round.
