@@ -123,8 +123,8 @@ impl FluidSide for FluidIbSide {
         }
     }
 
-    fn add_momentum(&mut self, position: DVec3, radius: f64, force: DVec3) {
-        self.solver.add_momentum_source(position, radius, force);
+    fn add_momentum(&mut self, force: DVec3) {
+        self.solver.add_momentum(force);
     }
 }
 

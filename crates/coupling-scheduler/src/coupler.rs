@@ -105,7 +105,7 @@ pub struct StepReport {
     /// Impulse the fluid exerted on all spheres at the linearisation point, `Σ F_n CI` (N s).
     pub impulse_held: DVec3,
     /// Impulse of the linearised part on all spheres, `−Σ C (Δx − v_n CI)` (N s): zero in the
-    /// strict scheme and at a steady state; handed back to the fluid beside each sphere in the
+    /// strict scheme and at a steady state; handed back to the fluid, spread over it, in the
     /// next step (`FluidSide::add_momentum`).
     pub impulse_linearised: DVec3,
     /// Wall seconds in the fluid step.
@@ -455,13 +455,10 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
         let (ci, n) = (self.table.interval, self.table.substeps);
         self.substeps = n;
         // The momentum the linearised loads gave the spheres in the last interval goes back to
-        // the fluid beside them, spread over this one (fluid + spheres conserve momentum).
-        if self.returned.len() == self.spheres.len() {
-            for (s, j) in self.spheres.iter().zip(&self.returned) {
-                if *j != DVec3::ZERO {
-                    self.fluid.add_momentum(s.position, s.radius, -*j / ci);
-                }
-            }
+        // the fluid, spread over it during this one (fluid + spheres conserve momentum).
+        let back: DVec3 = self.returned.iter().copied().sum();
+        if back != DVec3::ZERO {
+            self.fluid.add_momentum(-back / ci);
         }
         let t1 = Instant::now();
         self.fluid

@@ -138,11 +138,11 @@ pub trait FluidSide {
     /// Distance from `x` to the nearest static wall (m), `+∞` without walls: used by the
     /// wall-corrected resistance model.
     fn wall_distance(&self, x: DVec3) -> f64;
-    /// Hands the fluid beside the sphere at `position` (radius `radius`) a force `force` (N)
-    /// for the next [`FluidSide::advance`] only: the large-interval scheme returns the momentum
-    /// its linearised loads gave the spheres beyond the computed ones. A fluid that is a
-    /// momentum reservoir (the mocks) ignores it.
-    fn add_momentum(&mut self, position: DVec3, radius: f64, force: DVec3);
+    /// Hands the fluid a force `force` (N) for the next [`FluidSide::advance`] only, spread
+    /// over the whole fluid: the large-interval scheme returns the momentum its linearised
+    /// loads gave the spheres beyond the computed ones. A fluid that is a momentum reservoir
+    /// (the mocks) ignores it.
+    fn add_momentum(&mut self, force: DVec3);
 }
 
 /// The particle side of the coupling: spheres with stable ids, loads in, DEM substeps.

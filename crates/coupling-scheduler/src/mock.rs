@@ -85,7 +85,7 @@ impl FluidSide for StokesFluid {
         f64::INFINITY
     }
 
-    fn add_momentum(&mut self, _position: DVec3, _radius: f64, _force: DVec3) {}
+    fn add_momentum(&mut self, _force: DVec3) {}
 }
 
 /// Free spheres (no contacts, no bonds) integrated exactly under a held load linearised in

@@ -47,7 +47,7 @@ impl FluidSide for Prescribed {
     fn wall_distance(&self, _x: DVec3) -> f64 {
         f64::INFINITY
     }
-    fn add_momentum(&mut self, _p: DVec3, _r: f64, _f: DVec3) {}
+    fn add_momentum(&mut self, _f: DVec3) {}
 }
 
 proptest! {

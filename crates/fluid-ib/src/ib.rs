@@ -77,18 +77,6 @@ pub struct HydroLoad {
     pub torque: DVec3,
 }
 
-/// A force handed to the fluid beside a body for one step
-/// (`FluidSolver::add_momentum_source`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct MomentumSource {
-    /// Centre of the body (m).
-    pub position: DVec3,
-    /// Radius of the body (m); the force acts in the shell up to two cells outside it.
-    pub radius: f64,
-    /// Force on the fluid (N).
-    pub force: DVec3,
-}
-
 /// A body as seen by the row builder.
 enum Body<'a> {
     Sphere(&'a SphereKinematics),

@@ -62,7 +62,7 @@ pub mod stencil;
 pub use bc::{BoundaryConditions, FaceBc, InflowProfile, duct_flow_rate, duct_velocity};
 pub use error::{FluidError, Result};
 pub use grid::{BoxFace, Grid};
-pub use ib::{HydroLoad, MomentumSource, SphereKinematics};
+pub use ib::{HydroLoad, SphereKinematics};
 pub use linsolve::{LinearSolver, SolveStats, SolverKind, SolverOptions};
 pub use solver::{
     FluidBuilder, FluidProperties, FluidSolver, Numerics, PressureUpdate, SdfFn, SignedDistance,

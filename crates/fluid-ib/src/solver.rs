@@ -18,7 +18,7 @@ use crate::advection::{Padded, advection};
 use crate::bc::{BoundaryConditions, FaceBc};
 use crate::error::{FluidError, Result, positive};
 use crate::grid::{BoxFace, Grid, Layout, face_cells};
-use crate::ib::{HydroLoad, IbState, MomentumSource, SphereKinematics};
+use crate::ib::{HydroLoad, IbState, SphereKinematics};
 use crate::linsolve::{LinearSolver, SolveStats, SolverOptions, make_solver};
 use crate::mask::{BC_FIXED, IB, SOLID, UNKNOWN, crossing_fraction};
 pub use crate::mask::{SdfFn, SignedDistance};
@@ -152,8 +152,6 @@ pub struct StepStats {
     pub max_divergence: f64,
     /// Numeric refactorisations / hierarchy rebuilds this step.
     pub operator_updates: usize,
-    /// Momentum sources of the step that found no free face to act on.
-    pub dropped_sources: usize,
 }
 
 /// Builder of a [`FluidSolver`]; `build` validates everything.
@@ -301,8 +299,8 @@ pub struct FluidSolver {
     vel_shift: f64,
     pub(crate) ib: IbState,
     stats: StepStats,
-    /// Momentum sources for the next step ([`FluidSolver::add_momentum_source`]).
-    sources: Vec<MomentumSource>,
+    /// Force for the next step ([`FluidSolver::add_momentum`]).
+    pending_force: DVec3,
 }
 
 impl FluidSolver {
@@ -604,7 +602,7 @@ impl FluidSolver {
             vel_shift: shift0,
             ib,
             stats: StepStats::default(),
-            sources: Vec::new(),
+            pending_force: DVec3::ZERO,
         };
         // Initial pressure: the static pressures of open faces do not matter for a zero
         // velocity field; start from zero.
@@ -878,90 +876,37 @@ impl FluidSolver {
         dt
     }
 
-    /// Adds a force `force` (N) to the fluid for the next [`FluidSolver::advance`] only,
-    /// spread uniformly (per unit volume) over the free faces whose centres lie in the shell
-    /// `radius < r ≤ radius + 2h` around `position`: the momentum a coupler's linearised loads
-    /// gave a sphere beyond what this solver computed is handed back to the fluid beside it, so
-    /// fluid + spheres conserve momentum (coupling-scheduler, docs/coupling.md). The discrete
-    /// momentum added is exactly `force Δt` per component (no free face in the shell: the
-    /// source is dropped and counted in [`StepStats::dropped_sources`]).
-    pub fn add_momentum_source(&mut self, position: DVec3, radius: f64, force: DVec3) {
-        if force != DVec3::ZERO && force.is_finite() && position.is_finite() && radius >= 0.0 {
-            self.sources.push(MomentumSource {
-                position,
-                radius,
-                force,
-            });
+    /// Adds a force `force` (N) to the fluid for the next [`FluidSolver::advance`] only, spread
+    /// uniformly per unit volume over every free face: the discrete momentum added is exactly
+    /// `force Δt` per component. A coupler whose particle loads differ from the ones this solver
+    /// computed (coupling-scheduler's large-interval scheme) hands the difference back here, so
+    /// fluid + spheres conserve momentum. Spread over the whole fluid, it does not feed back on
+    /// the sphere it came from (a source in the shell beside the sphere did, and made the
+    /// neutrally buoyant sphere of validation case D2 unstable).
+    pub fn add_momentum(&mut self, force: DVec3) {
+        if force.is_finite() {
+            self.pending_force += force;
         }
     }
 
-    /// Adds the pending momentum sources to the component-`c` momentum right-hand side.
-    fn apply_sources(&mut self, c: usize) {
-        if c == 0 {
-            self.stats.dropped_sources = 0;
-        }
-        if self.sources.is_empty() {
+    /// Adds the pending uniform force to the component-`c` momentum right-hand side.
+    fn apply_pending_force(&mut self, c: usize) {
+        let f = self.pending_force[c];
+        if f == 0.0 {
             return;
         }
-        let layout = self.layout;
-        let fd = layout.faces(c);
-        let h = layout.grid.spacing;
-        let rho = self.fluid.density;
+        let kind = &self.kind[c];
         let vol = &self.base[c].vol;
-        let mut faces: Vec<usize> = Vec::new();
-        for src in &self.sources {
-            if src.force[c] == 0.0 {
-                continue;
-            }
-            let r_out = src.radius + 2.0 * h;
-            let mut ranges = [(0i64, 0i64); 3];
-            for d in 0..3 {
-                let off = if d == c { 0.0 } else { 0.5 };
-                let rel = (src.position[d] - layout.grid.origin[d]) / h - off;
-                let lo = (rel - r_out / h).floor() as i64;
-                let hi = (rel + r_out / h).ceil() as i64;
-                let n = fd.n[d] as i64;
-                ranges[d] = if layout.periodic[d] {
-                    if hi - lo + 1 >= n {
-                        (0, n - 1)
-                    } else {
-                        (lo, hi)
-                    }
-                } else {
-                    (lo.max(0), hi.min(n - 1))
-                };
-            }
-            faces.clear();
-            let mut vsum = 0.0;
-            for k in ranges[2].0..=ranges[2].1 {
-                for j in ranges[1].0..=ranges[1].1 {
-                    for i in ranges[0].0..=ranges[0].1 {
-                        let ijk = [i, j, k];
-                        let mut u = [0usize; 3];
-                        for d in 0..3 {
-                            u[d] = ijk[d].rem_euclid(fd.n[d] as i64) as usize;
-                        }
-                        let idx = fd.idx(u[0], u[1], u[2]);
-                        if self.kind[c][idx] != UNKNOWN {
-                            continue;
-                        }
-                        let r = layout
-                            .min_image(layout.face_pos(c, u), src.position)
-                            .length();
-                        if r > src.radius && r <= r_out {
-                            faces.push(idx);
-                            vsum += vol[idx];
-                        }
-                    }
+        let vsum: f64 = (0..kind.len())
+            .filter(|&i| kind[i] == UNKNOWN)
+            .map(|i| vol[i])
+            .sum();
+        if vsum > 0.0 {
+            let a = f / (self.fluid.density * vsum);
+            for (i, r) in self.rhs[c].iter_mut().enumerate() {
+                if kind[i] == UNKNOWN {
+                    *r += vol[i] * a;
                 }
-            }
-            if vsum > 0.0 {
-                let a = src.force[c] / (rho * vsum);
-                for &idx in &faces {
-                    self.rhs[c][idx] += vol[idx] * a;
-                }
-            } else {
-                self.stats.dropped_sources += 1;
             }
         }
     }
@@ -1041,7 +986,7 @@ impl FluidSolver {
         let mut vstats = [SolveStats::default(); 3];
         for c in 0..3 {
             self.momentum_rhs(c, dt, a1, a2, e0, e1, g[c]);
-            self.apply_sources(c);
+            self.apply_pending_force(c);
             self.ib.set_rhs(c, &mut self.rhs[c], self.vel[c].fixed_diag);
             // Initial guess: extrapolation of the last two steps.
             let fd = self.layout.faces(c);
@@ -1147,7 +1092,7 @@ impl FluidSolver {
         self.dt_old = dt;
         self.time += dt;
         self.step += 1;
-        self.sources.clear();
+        self.pending_force = DVec3::ZERO;
         self.ib.commit(spheres);
         let maxdiv = self.max_divergence();
         self.stats = StepStats {
@@ -1157,7 +1102,6 @@ impl FluidSolver {
             pressure: pstats,
             max_divergence: maxdiv,
             operator_updates: updates,
-            dropped_sources: self.stats.dropped_sources,
         };
         Ok(())
     }

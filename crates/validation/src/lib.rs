@@ -34,6 +34,7 @@ mod check;
 
 pub mod bonds;
 pub mod contact;
+pub mod coupled;
 pub mod cross;
 pub mod fluid;
 
@@ -66,6 +67,10 @@ pub fn suites() -> Vec<Suite> {
         Suite {
             name: "fluid (fluid-ib)",
             run: fluid::all,
+        },
+        Suite {
+            name: "coupled (coupling-scheduler)",
+            run: coupled::all,
         },
     ]
 }

@@ -1,0 +1,393 @@
+//! Coupled validation cases (REFERENCES.md §D): fluid-ib and dem-bonds joined by
+//! coupling-scheduler, with the large-interval scheme at the CFL interval and, side by side,
+//! the seed's strict scheme on the same case.
+//!
+//! * D1 — a sphere settling in a periodic cube at Re_p ≈ 2e-3 for ρ_p/ρ_f = 0.8 (rising), 1.1,
+//!   2 and 10: settling speed relative to the volume flux against `U_Stokes / K(c)`, `K` the drag
+//!   factor of the simple-cubic array at the box's solid fraction c (Hasimoto 1959 / Sangani &
+//!   Acrivos 1982, REFERENCES.md C4: the wall correction of the box used), 5 %; no coupling
+//!   the start-up transient damped within 3 %; CI/τ_p ≥ 50 reached; the strict scheme at 0.5 τ_p
+//!   agreeing with it (2 %), and the strict scheme at its own limit CI = τ_p oscillating (measured).
+//! * D2 — a neutrally buoyant free sphere near the centre of a plane Couette flow: spin
+//!   `Ω = γ̇/2` (3 %) and translation with the local fluid (≤ 0.03 γ̇a) at CI ≥ 50 τ_p; the strict
+//!   scheme diverges even at 0.1 τ_p (the explicit added-mass instability, measured), so it
+//!   cannot serve as the reference there.
+
+use coupling_scheduler::adapters::{DemSide, FluidIbSide};
+use coupling_scheduler::{Coupler, CouplerConfig, FluidStep, ResistanceModel, Scheme};
+use dem_bonds::{DemConfig, DemSystem, FreeSphereSpec, RodMaterial};
+use fluid_ib::{BoundaryConditions, BoxFace, FaceBc, FluidProperties, FluidSolver, Grid, Numerics};
+use glam::DVec3;
+
+use crate::{Check, Tolerance};
+
+/// Water.
+const RHO_F: f64 = 1000.0;
+/// Water (Pa s).
+const MU: f64 = 1e-3;
+/// Sphere radius (m).
+const A: f64 = 1e-6;
+/// Grid spacing: d/h = 8.
+const H: f64 = A / 4.0;
+
+/// The large-interval scheme with the given resistance model at the CFL interval.
+pub fn large_interval(resistance: ResistanceModel) -> CouplerConfig {
+    CouplerConfig {
+        scheme: Scheme::LargeInterval { resistance },
+        fluid_step: FluidStep::Adaptive {
+            dt_max: f64::INFINITY,
+        },
+    }
+}
+
+/// The strict scheme at a fixed interval `ci` (s), violations accepted (to measure them).
+pub fn strict_fixed(ci: f64) -> CouplerConfig {
+    CouplerConfig {
+        scheme: Scheme::Strict {
+            accept_violation: true,
+        },
+        fluid_step: FluidStep::Fixed { dt: ci },
+    }
+}
+
+/// A contact material soft enough for a Rayleigh step of ~1e-8 s at µm radii (contacts are
+/// off in these cases; eq 11 still sets the DEM step).
+fn soft_contact() -> contact_hertz::Material {
+    contact_hertz::Material {
+        youngs_modulus: 1e7,
+        poisson_ratio: 0.3,
+        restitution: 0.5,
+        friction: 0.3,
+        rolling_friction: 0.0,
+    }
+}
+
+/// One free sphere of radius [`A`] and density `rho_p` at `x` in a fluid solver, coupled.
+fn one_sphere(
+    solver: FluidSolver,
+    rho_p: f64,
+    x: DVec3,
+    gravity: DVec3,
+    config: CouplerConfig,
+) -> Coupler<FluidIbSide, DemSide> {
+    let mat = RodMaterial {
+        bond_youngs_modulus: 1e9,
+        poisson_ratio: 0.3,
+        density: rho_p,
+        bond_damping: 0.2,
+        contact: soft_contact(),
+        breakage: None,
+    };
+    let free = [FreeSphereSpec {
+        material: 0,
+        radius: A,
+        position: x,
+        velocity: DVec3::ZERO,
+        omega: DVec3::ZERO,
+        fixity: Default::default(),
+    }];
+    let limit = dem_bonds::estimate_time_step(&[mat], &[], &free)
+        .expect("valid sphere")
+        .limit;
+    let cfg = DemConfig {
+        domain_min: DVec3::splat(-1.0),
+        domain_max: DVec3::splat(1.0),
+        gravity,
+        dt: 0.5 * limit,
+        allow_unstable_dt: false,
+        skin: 0.0,
+        walls: Default::default(),
+        wall_material: soft_contact(),
+        contacts: false,
+        max_speed: Some(1.0),
+    };
+    let sys = DemSystem::new(cfg, vec![mat], &[], &free).expect("valid DEM system");
+    Coupler::new(FluidIbSide::new(solver, None), DemSide::new(sys), config).expect("valid coupler")
+}
+
+/// Hasimoto / Sangani–Acrivos drag factor of a simple-cubic array at solid fraction `c`
+/// (REFERENCES.md C4).
+pub fn array_drag_factor(c: f64) -> f64 {
+    let t = c.powf(1.0 / 3.0);
+    1.0 / (1.0 - 1.7601 * t + c - 1.5593 * c * c + 3.9799 * c.powf(8.0 / 3.0)
+        - 3.0734 * c.powf(10.0 / 3.0))
+}
+
+/// The history of one D1 run.
+#[derive(Debug, Clone)]
+pub struct SettlingRun {
+    /// Settling speed relative to the volume flux over the Stokes speed, per interval.
+    pub history: Vec<f64>,
+    /// CI / τ_p of the first interval.
+    pub ci_over_tau: f64,
+    /// Solid fraction of the box.
+    pub solid_fraction: f64,
+    /// The error that stopped the run early, if any (a diverging scheme).
+    pub stopped: Option<String>,
+    /// Wall seconds of the run.
+    pub seconds: f64,
+}
+
+/// D1 at density ratio `ratio`: a sphere of radius 1 µm in a periodic cube of 24³ cells
+/// (d/h = 8, c = 0.0194) of water, gravity chosen so that the Stokes speed is 1 mm/s
+/// (Re_p = 2e-3), for `intervals` coupling intervals of `config`; a run that fails (a diverging
+/// scheme) keeps its history up to the failure.
+pub fn d1_run(ratio: f64, config: CouplerConfig, intervals: usize) -> SettlingRun {
+    let t0 = std::time::Instant::now();
+    let n = 24usize;
+    let l = n as f64 * H;
+    let rho_p = ratio * RHO_F;
+    let vol = 4.0 / 3.0 * std::f64::consts::PI * A.powi(3);
+    let u_st = 1e-3;
+    let g = DVec3::new(
+        0.0,
+        0.0,
+        -9.0 * MU * u_st / (2.0 * (rho_p - RHO_F).abs() * A * A),
+    );
+    let mut fl = FluidProperties::new(RHO_F, MU / RHO_F);
+    // A periodic cube carries no hydrostatic head: the mixture's pressure gradient is the body
+    // force balancing the sphere's excess weight (zero net force on the box).
+    fl.body_acceleration = -(rho_p - RHO_F) * vol * g / (RHO_F * l.powi(3));
+    let solver = FluidSolver::builder()
+        .grid(Grid::new(DVec3::ZERO, [n, n, n], H).expect("grid"))
+        .fluid(fl)
+        .boundary_conditions(
+            BoundaryConditions::walls()
+                .periodic(0)
+                .periodic(1)
+                .periodic(2),
+        )
+        .numerics(Numerics::default())
+        .build()
+        .expect("fluid");
+    let x0 = DVec3::splat(0.5 * l) + DVec3::new(0.13, 0.29, 0.41) * H;
+    let mut c = one_sphere(solver, rho_p, x0, g, config);
+    let ci_over_tau = c.table().ci_over_tau;
+    let mut history = Vec::new();
+    let mut stopped = None;
+    for _ in 0..intervals {
+        if let Err(e) = c.step() {
+            stopped = Some(e.to_string());
+            break;
+        }
+        let q = c.fluid().solver().flow_rate(2, 0.0).unwrap_or(f64::NAN) / (l * l);
+        let v = c.spheres()[0].velocity.z;
+        history.push((v - q) / (-u_st * (rho_p - RHO_F).signum()));
+    }
+    SettlingRun {
+        history,
+        ci_over_tau,
+        solid_fraction: vol / l.powi(3),
+        stopped,
+        seconds: t0.elapsed().as_secs_f64(),
+    }
+}
+
+/// τ_p of the D1 sphere at density ratio `ratio` (s).
+pub fn d1_tau(ratio: f64) -> f64 {
+    ratio * RHO_F * 4.0 * A * A / (18.0 * MU)
+}
+
+/// D1 rows (module docs).
+pub fn d1_settling() -> Vec<Check> {
+    let mut v = Vec::new();
+    let mut large_at_10 = f64::NAN;
+    for ratio in [0.8, 1.1, 2.0, 10.0] {
+        let case = format!(
+            "D1 sphere settling, periodic cube, rho_p/rho_f = {ratio}, large-interval (d/h = 8)"
+        );
+        let r = d1_run(
+            ratio,
+            large_interval(ResistanceModel::WallCorrected { min_gap: 0.05 }),
+            16,
+        );
+        let reference = 1.0 / array_drag_factor(r.solid_fraction);
+        let last = r.history.last().copied().unwrap_or(f64::NAN);
+        if ratio == 10.0 {
+            large_at_10 = last;
+        }
+        v.push(Check::new(
+            case.clone(),
+            format!(
+                "settling speed / U_Stokes vs 1/K(c = {:.4}) after 16 intervals",
+                r.solid_fraction
+            ),
+            reference,
+            if r.stopped.is_some() { f64::NAN } else { last },
+            Tolerance::Relative(0.05),
+        ));
+        v.push(Check::new(
+            case.clone(),
+            "CI / tau_p reached (>= 50)",
+            50.0,
+            r.ci_over_tau,
+            Tolerance::AtLeast,
+        ));
+        // The coupling transient after the two start-up intervals (the first starts the flow
+        // around a sphere at rest, the second receives the first one's returned momentum) is a
+        // damped alternation (ratio ≈ −0.5 per interval, measured): every later value stays
+        // within 3 % of the final one.
+        let spread = if r.history.len() > 2 {
+            r.history[2..]
+                .iter()
+                .map(|x| (x - last).abs() / last.abs())
+                .fold(0.0, f64::max)
+        } else {
+            f64::NAN
+        };
+        v.push(Check::new(
+            case,
+            "max |speed - final| / final over intervals 3-16 (damped transient)",
+            0.03,
+            spread,
+            Tolerance::AtMost,
+        ));
+    }
+    // Strict scheme on the same case: at 0.5 τ_p (ρ_p/ρ_f = 10) it settles to the
+    // large-interval value; at its own limit CI = τ_p (ρ_p/ρ_f = 2) it oscillates.
+    let tau10 = d1_tau(10.0);
+    let s = d1_run(10.0, strict_fixed(0.5 * tau10), 30);
+    v.push(Check::new(
+        "D1 sphere settling, rho_p/rho_f = 10, strict CI = 0.5 tau_p vs large-interval",
+        "strict settling speed / U_Stokes after 30 intervals vs the large-interval value",
+        large_at_10,
+        s.history.last().copied().unwrap_or(f64::NAN),
+        Tolerance::Relative(0.02),
+    ));
+    let s2 = d1_run(2.0, strict_fixed(d1_tau(2.0)), 200);
+    let max = s2.history.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    v.push(Check::new(
+        "D1 sphere settling, rho_p/rho_f = 2, strict CI = tau_p (the eq 14 limit)",
+        "max |settling speed| / U_Stokes over 200 intervals (>= 1.5: the held scheme oscillates)",
+        1.5,
+        max,
+        Tolerance::AtLeast,
+    ));
+    v
+}
+
+/// The result of one D2 run.
+#[derive(Debug, Clone)]
+pub struct ShearRun {
+    /// Spin about the vorticity axis over γ̇/2 (sign: with the flow's vorticity), per interval.
+    pub spin: Vec<f64>,
+    /// Sphere velocity minus the undisturbed fluid velocity at its centre, over γ̇ a, at the end.
+    pub slip: f64,
+    /// CI / τ_p of the first interval.
+    pub ci_over_tau: f64,
+    /// The error that stopped the run early, if any (a diverging scheme).
+    pub stopped: Option<String>,
+    /// Wall seconds.
+    pub seconds: f64,
+}
+
+/// D2: a neutrally buoyant sphere (a = 1 µm, d/h = 8) near the centre of a plane Couette flow
+/// between walls at y = 0 and y = 8a moving at ∓U/2 (γ̇ = U/8a, U = 1 mm/s), periodic in x and z
+/// over 6a, started from rest in the linear profile; `intervals` coupling intervals.
+pub fn d2_run(config: CouplerConfig, intervals: usize) -> ShearRun {
+    let t0 = std::time::Instant::now();
+    let (nx, ny, nz) = (24usize, 32usize, 24usize);
+    let (lx, ly) = (nx as f64 * H, ny as f64 * H);
+    let u = 1e-3;
+    let gamma = u / ly;
+    let bc = BoundaryConditions::walls()
+        .periodic(0)
+        .periodic(2)
+        .with(
+            BoxFace::YMin,
+            FaceBc::MovingWall {
+                velocity: DVec3::new(-0.5 * u, 0.0, 0.0),
+            },
+        )
+        .with(
+            BoxFace::YMax,
+            FaceBc::MovingWall {
+                velocity: DVec3::new(0.5 * u, 0.0, 0.0),
+            },
+        );
+    let mut solver = FluidSolver::builder()
+        .grid(Grid::new(DVec3::ZERO, [nx, ny, nz], H).expect("grid"))
+        .fluid(FluidProperties::new(RHO_F, MU / RHO_F))
+        .boundary_conditions(bc)
+        .numerics(Numerics::default())
+        .build()
+        .expect("fluid");
+    solver.set_velocity(|x| DVec3::new(gamma * (x.y - 0.5 * ly), 0.0, 0.0));
+    let x0 = DVec3::new(0.5 * lx, 0.5 * ly, 0.5 * lx) + DVec3::new(0.13, 0.29, 0.41) * H;
+    let mut c = one_sphere(solver, RHO_F, x0, DVec3::ZERO, config);
+    let ci_over_tau = c.table().ci_over_tau;
+    let mut spin = Vec::new();
+    let mut stopped = None;
+    for _ in 0..intervals {
+        if let Err(e) = c.step() {
+            stopped = Some(e.to_string());
+            break;
+        }
+        // u = γ̇ y x̂ has vorticity −γ̇ ẑ: the free sphere spins at −γ̇/2 about z.
+        spin.push(-c.spheres()[0].omega.z / (0.5 * gamma));
+    }
+    let s = c.spheres()[0];
+    let u_local = gamma * (s.position.y - 0.5 * ly);
+    ShearRun {
+        spin,
+        slip: (s.velocity - DVec3::new(u_local, 0.0, 0.0)).length() / (gamma * A),
+        ci_over_tau,
+        stopped,
+        seconds: t0.elapsed().as_secs_f64(),
+    }
+}
+
+/// D2 rows (module docs): the large-interval scheme at the CFL interval (40 intervals); the
+/// strict scheme at 0.1 τ_p goes unstable (the explicit added-mass instability of a
+/// neutrally buoyant body, measured).
+pub fn d2_shear() -> Vec<Check> {
+    let mut v = Vec::new();
+    let case = "D2 neutrally buoyant sphere in Couette shear, large-interval (d/h = 8, H = 8a)";
+    let r = d2_run(
+        large_interval(ResistanceModel::WallCorrected { min_gap: 0.05 }),
+        40,
+    );
+    let ok = r.stopped.is_none();
+    v.push(Check::new(
+        case,
+        "spin / (shear rate / 2) after 40 intervals",
+        1.0,
+        if ok {
+            r.spin.last().copied().unwrap_or(f64::NAN)
+        } else {
+            f64::NAN
+        },
+        Tolerance::Relative(0.03),
+    ));
+    v.push(Check::new(
+        case,
+        "|v - u(x)| / (shear rate a): translates with the local fluid",
+        0.03,
+        if ok { r.slip } else { f64::NAN },
+        Tolerance::AtMost,
+    ));
+    v.push(Check::new(
+        case,
+        "CI / tau_p reached (>= 50)",
+        50.0,
+        r.ci_over_tau,
+        Tolerance::AtLeast,
+    ));
+    let s = d2_run(strict_fixed(0.1 * d1_tau(1.0)), 150);
+    let max = s.spin.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    v.push(Check::new(
+        "D2 neutrally buoyant sphere in Couette shear, strict CI = 0.1 tau_p",
+        "max |spin| / (shear rate / 2) before the run ends or the DEM stops it (>= 2: diverges)",
+        2.0,
+        max,
+        Tolerance::AtLeast,
+    ));
+    v
+}
+
+/// Every coupled case.
+pub fn all() -> Vec<Check> {
+    let mut v = d1_settling();
+    v.extend(d2_shear());
+    v
+}

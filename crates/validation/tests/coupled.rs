@@ -1,0 +1,14 @@
+//! Validation cases of REFERENCES.md §D (the same functions `cargo xtask validate` runs).
+
+use validation::assert_checks;
+use validation::coupled as cases;
+
+#[test]
+fn d1_settling() {
+    assert_checks(&cases::d1_settling());
+}
+
+#[test]
+fn d2_shear() {
+    assert_checks(&cases::d2_shear());
+}
