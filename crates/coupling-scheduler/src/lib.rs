@@ -43,6 +43,7 @@ pub mod interface;
 pub mod mock;
 pub mod resistance;
 pub mod schedule;
+pub mod setup;
 
 pub use coupler::{Coupler, CouplerConfig, FluidStep, ResistanceModel, Scheme, StepReport};
 pub use error::{CouplingError, Result};

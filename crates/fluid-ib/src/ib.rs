@@ -639,6 +639,7 @@ impl IbState {
                 pst.diag[i] = 1.0;
             }
         }
+        self.seal_floating_slivers(pst, pbase);
         pst.finalize();
         if !null.is_empty() {
             for &i in &self.p_touched_cells {
@@ -649,6 +650,80 @@ impl IbState {
             }
         }
         null
+    }
+
+    /// Deactivates the small groups of cut cells that the removed links cut off from the rest
+    /// of the pressure domain without any boundary condition (fluid slivers trapped where
+    /// spheres touch at an angle to the grid, or between a sphere and a wall): each such group
+    /// is a floating pure-Neumann block that makes the pressure operator singular on a domain
+    /// with given pressures (the MG-PCG solve then breaks down). A group is looked for from
+    /// every touched cell, by flood fill over the remaining links up to
+    /// `SLIVER_MAX_CELLS` cells; a group that reaches no more cells and has no boundary term in
+    /// its diagonal is taken out of the solve (its pressure is not needed: no face it
+    /// shares with the rest of the flow is open). Restored with the other touched cells.
+    fn seal_floating_slivers(&mut self, pst: &mut Stencil, pbase: &Stencil) {
+        const SLIVER_MAX_CELLS: usize = 64;
+        let n = pst.diag.len();
+        // Cell → index of the flood fill that reached it (every earlier fill was open or sealed).
+        let mut seen: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
+        let starts: Vec<usize> = self.p_touched_cells.clone();
+        let mut group: Vec<usize> = Vec::new();
+        let mut stack: Vec<usize> = Vec::new();
+        for (fill, &start) in starts.iter().enumerate() {
+            if start >= n || !pst.active[start] || seen.contains_key(&start) {
+                continue;
+            }
+            group.clear();
+            stack.clear();
+            stack.push(start);
+            seen.insert(start, fill);
+            let mut open = false;
+            'fill: while let Some(i) = stack.pop() {
+                group.push(i);
+                if group.len() > SLIVER_MAX_CELLS {
+                    open = true;
+                    break;
+                }
+                let mut links = 0.0;
+                for d in 0..3 {
+                    for (nb, w) in [
+                        (pst.up(i, d), pst.w[d][i]),
+                        (pst.down(i, d), pst.down(i, d).map_or(0.0, |j| pst.w[d][j])),
+                    ] {
+                        if let Some(j) = nb {
+                            if w != 0.0 && pst.active[j] {
+                                links += w.abs();
+                                match seen.get(&j) {
+                                    None => {
+                                        seen.insert(j, fill);
+                                        stack.push(j);
+                                    }
+                                    // Reached an earlier (open) fill: connected to the flow.
+                                    Some(&f) if f != fill => {
+                                        open = true;
+                                        break 'fill;
+                                    }
+                                    Some(_) => {}
+                                }
+                            }
+                        }
+                    }
+                }
+                // A boundary term (given pressure) remains in the diagonal beyond the links.
+                if pst.diag[i] - links > 1e-9 * pbase.diag[i].abs() {
+                    open = true;
+                    break;
+                }
+            }
+            if open {
+                continue;
+            }
+            for &i in &group {
+                pst.active[i] = false;
+                pst.diag[i] = 1.0;
+                self.p_touched_cells.push(i);
+            }
+        }
     }
 
     /// Cells next to body rows with the factor `s_i ∈ (0, 1]` by which the body reduces the

@@ -1,0 +1,293 @@
+//! The coupled sections of a scenario (DESIGN §5) as plain serde data, and the builder that
+//! turns them, with a DEM system and the walls, into a [`Coupler`]: fluid (ρ, μ), grid (spacing
+//! or cells across the height), box-face boundary conditions per axis (walls, periodic,
+//! pressure drop, flow rate, shear) and the coupling (scheme, interval rule, CFL target).
+
+use dem_bonds::DemSystem;
+use fluid_ib::{
+    BoundaryConditions, BoxFace, FaceBc, FluidProperties, FluidSolver, Grid, InflowProfile,
+    Numerics,
+};
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use crate::adapters::{DemSide, FluidIbSide};
+use crate::coupler::{Coupler, CouplerConfig, FluidStep, Scheme};
+use crate::error::{CouplingError, Result};
+
+/// The fluid (seed eqs 1–2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidSpec {
+    /// Density ρ_f (kg/m³), > 0.
+    pub density: f64,
+    /// Dynamic viscosity μ (Pa s), > 0.
+    pub viscosity: f64,
+}
+
+/// The fluid grid: a uniform MAC grid over the domain box.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum GridSpec {
+    /// Cell size h (m); every domain edge must be a whole number of cells.
+    Spacing(f64),
+    /// Cells across the domain's z extent (the channel height); the other edges must then be
+    /// whole numbers of cells too.
+    CellsAcrossHeight(usize),
+}
+
+/// Boundary condition of the two box faces normal to one axis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum AxisBc {
+    /// No-slip walls on both faces.
+    Walls,
+    /// Periodic.
+    Periodic,
+    /// Open faces at a given pressure difference: `pressure` (Pa) on the low face, 0 on the
+    /// high one (the experiments' hydrostatic head).
+    PressureDrop {
+        /// p(low face) − p(high face) (Pa).
+        pressure: f64,
+    },
+    /// A volumetric flow rate (m³/s) entering through the low face with the fully developed
+    /// duct profile (a syringe pump), pressure 0 on the high face.
+    FlowRate {
+        /// Flow rate (m³/s), > 0.
+        flow_rate: f64,
+    },
+    /// Walls sliding in their plane: the low face at `−velocity/2`, the high one at
+    /// `+velocity/2` (plane Couette flow).
+    Shear {
+        /// Relative velocity of the high wall over the low one (m/s), in the wall plane.
+        velocity: [f64; 3],
+    },
+}
+
+/// Boundary conditions of the domain box, one per axis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundarySpec {
+    /// Faces normal to x.
+    pub x: AxisBc,
+    /// Faces normal to y.
+    pub y: AxisBc,
+    /// Faces normal to z.
+    pub z: AxisBc,
+}
+
+fn default_cfl() -> f64 {
+    0.5
+}
+
+fn default_min_cells() -> f64 {
+    6.0
+}
+
+/// The coupling section.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CouplingSpec {
+    /// The scheme (default: large-interval with the wall-corrected resistance).
+    #[serde(default)]
+    pub scheme: Scheme,
+    /// The interval rule.
+    pub fluid_step: FluidStep,
+    /// CFL target of the adaptive interval (eq 10), in (0, 1].
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
+    /// Smallest sphere diameter in grid cells accepted, d_p/h (default 6).
+    #[serde(default = "default_min_cells")]
+    pub min_cells_per_diameter: f64,
+}
+
+/// The coupled sections together.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoupledSpec {
+    /// Fluid.
+    pub fluid: FluidSpec,
+    /// Grid.
+    pub grid: GridSpec,
+    /// Box-face conditions.
+    pub boundaries: BoundarySpec,
+    /// Coupling.
+    pub coupling: CouplingSpec,
+}
+
+fn invalid(field: &str, value: impl ToString, reason: impl Into<String>) -> CouplingError {
+    CouplingError::InvalidParameter {
+        field: field.to_string(),
+        value: value.to_string(),
+        reason: reason.into(),
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, v, "must be finite and > 0"))
+    }
+}
+
+impl CoupledSpec {
+    /// Checks every value (field paths relative to the scenario root).
+    pub fn validate(&self) -> Result<()> {
+        positive("fluid.density", self.fluid.density)?;
+        positive("fluid.viscosity", self.fluid.viscosity)?;
+        match self.grid {
+            GridSpec::Spacing(h) => positive("grid", h)?,
+            GridSpec::CellsAcrossHeight(n) if n < 2 => {
+                return Err(invalid("grid", n, "at least 2 cells across the height"));
+            }
+            GridSpec::CellsAcrossHeight(_) => {}
+        }
+        for (name, bc) in [
+            ("boundaries.x", self.boundaries.x),
+            ("boundaries.y", self.boundaries.y),
+            ("boundaries.z", self.boundaries.z),
+        ] {
+            match bc {
+                AxisBc::PressureDrop { pressure } if !pressure.is_finite() => {
+                    return Err(invalid(
+                        &format!("{name}.pressure"),
+                        pressure,
+                        "must be finite",
+                    ));
+                }
+                AxisBc::FlowRate { flow_rate } => {
+                    positive(&format!("{name}.flow_rate"), flow_rate)?
+                }
+                AxisBc::Shear { velocity } if !DVec3::from_array(velocity).is_finite() => {
+                    return Err(invalid(
+                        &format!("{name}.velocity"),
+                        format!("{velocity:?}"),
+                        "must be finite",
+                    ));
+                }
+                _ => {}
+            }
+        }
+        let c = &self.coupling;
+        if !(c.cfl > 0.0 && c.cfl <= 1.0) {
+            return Err(invalid("coupling.cfl", c.cfl, "must be in (0, 1]"));
+        }
+        positive(
+            "coupling.min_cells_per_diameter",
+            c.min_cells_per_diameter,
+        )?;
+        match c.fluid_step {
+            FluidStep::Adaptive { dt_max } if dt_max.is_nan() || dt_max <= 0.0 => Err(invalid(
+                "coupling.fluid_step.dt_max",
+                dt_max,
+                "must be > 0 (may be inf)",
+            )),
+            FluidStep::Fixed { dt } if !(dt.is_finite() && dt > 0.0) => Err(invalid(
+                "coupling.fluid_step.dt",
+                dt,
+                "must be finite and > 0",
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// The grid spacing for a domain `[lo, hi]`.
+    pub fn spacing(&self, lo: DVec3, hi: DVec3) -> f64 {
+        match self.grid {
+            GridSpec::Spacing(h) => h,
+            GridSpec::CellsAcrossHeight(n) => (hi.z - lo.z) / n as f64,
+        }
+    }
+
+    /// The box-face conditions of fluid-ib.
+    pub fn boundary_conditions(&self) -> BoundaryConditions {
+        let mut bc = BoundaryConditions::walls();
+        for (axis, a) in [self.boundaries.x, self.boundaries.y, self.boundaries.z]
+            .into_iter()
+            .enumerate()
+        {
+            let (lo, hi) = (BoxFace::of(axis, false), BoxFace::of(axis, true));
+            bc = match a {
+                AxisBc::Walls => bc,
+                AxisBc::Periodic => bc.periodic(axis),
+                AxisBc::PressureDrop { pressure } => bc
+                    .with(lo, FaceBc::Pressure { pressure })
+                    .with(hi, FaceBc::Pressure { pressure: 0.0 }),
+                AxisBc::FlowRate { flow_rate } => bc
+                    .with(
+                        lo,
+                        FaceBc::Inflow(InflowProfile::DuctFlowRate { flow_rate }),
+                    )
+                    .with(hi, FaceBc::Pressure { pressure: 0.0 }),
+                AxisBc::Shear { velocity } => {
+                    let mut v = DVec3::from_array(velocity);
+                    v[axis] = 0.0;
+                    bc.with(lo, FaceBc::MovingWall { velocity: -0.5 * v })
+                        .with(hi, FaceBc::MovingWall { velocity: 0.5 * v })
+                }
+            };
+        }
+        bc
+    }
+
+    /// Builds the coupled system: the fluid on the DEM's domain box with the DEM's walls as
+    /// static solids, the spheres checked against the resolution limit and the walls.
+    pub fn build(
+        &self,
+        dem: DemSystem,
+        walls: &geometry::Geometry,
+    ) -> Result<Coupler<FluidIbSide, DemSide>> {
+        self.validate()?;
+        let (lo, hi) = (dem.config().domain_min, dem.config().domain_max);
+        let h = self.spacing(lo, hi);
+        let grid = Grid::fit(lo, hi, h).map_err(|e| invalid("grid", h, e.to_string()))?;
+        let d_min = dem
+            .spheres()
+            .radius
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+            * 2.0;
+        if d_min / h < self.coupling.min_cells_per_diameter * (1.0 - 1e-9) {
+            return Err(invalid(
+                "grid",
+                format!("h = {h:e} m (d_p/h = {:.2})", d_min / h),
+                format!(
+                    "the smallest sphere (d_p = {d_min:e} m) needs d_p/h >= {} \
+                     (coupling.min_cells_per_diameter): refine the grid",
+                    self.coupling.min_cells_per_diameter
+                ),
+            ));
+        }
+        let bc = self.boundary_conditions();
+        let numerics = Numerics {
+            cfl_target: self.coupling.cfl,
+            cfl_max: 1.0_f64.max(self.coupling.cfl),
+            ..Numerics::default()
+        };
+        let mut builder = FluidSolver::builder()
+            .grid(grid)
+            .fluid(FluidProperties::new(
+                self.fluid.density,
+                self.fluid.viscosity / self.fluid.density,
+            ))
+            .boundary_conditions(bc)
+            .numerics(numerics);
+        if !walls.walls.is_empty() {
+            builder = builder.walls(walls.clone());
+        }
+        let solver = builder
+            .build()
+            .map_err(|e| invalid("fluid", "(see reason)", e.to_string()))?;
+        let config = CouplerConfig {
+            scheme: self.coupling.scheme,
+            fluid_step: self.coupling.fluid_step,
+        };
+        Coupler::new(
+            FluidIbSide::new(solver, Some(walls.clone())),
+            DemSide::new(dem),
+            config,
+        )
+    }
+}
