@@ -1,13 +1,12 @@
 //! rodflow's scenario runner and developer tasks (`cargo xtask run|check|validate|bench`).
 //!
-//! The library half holds the scenario schema (RON) and the tasks, so they can be tested;
-//! `main.rs` is the command line.
+//! The library half holds the tasks, so they can be tested; `main.rs` is the command line. The
+//! scenario schema and the run itself are `coupling_scheduler::{scenario, runner}`: `run` and
+//! `check` here only present them (tables, progress bar, `summary.json`).
 
 pub mod anchors;
 pub mod bench;
-pub mod locate;
 pub mod run;
-pub mod scenario;
 pub mod validate;
 
 /// The workspace root (the directory holding the top-level `Cargo.toml`).

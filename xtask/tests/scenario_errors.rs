@@ -1,8 +1,8 @@
 //! Bad scenario input gets a clear error naming the field, the value, the reason and the file
 //! position — never a panic.
 
-use xtask::run::{dem_inputs, locate_dem_error};
-use xtask::scenario::{DEFAULT_SCENARIO, ScenarioError, parse};
+use coupling_scheduler::runner::{dem_inputs, locate_dem_error};
+use coupling_scheduler::scenario::{DEFAULT_SCENARIO, ScenarioError, parse};
 
 /// Builds the DEM system of a scenario text, returning the first error as text.
 fn build(text: &str) -> Result<(), String> {

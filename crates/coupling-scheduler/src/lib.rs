@@ -42,6 +42,8 @@ pub mod error;
 pub mod interface;
 pub mod mock;
 pub mod resistance;
+pub mod runner;
+pub mod scenario;
 pub mod schedule;
 
 pub use coupler::{Coupler, CouplerConfig, FluidStep, ResistanceModel, Scheme, StepReport};
@@ -49,4 +51,6 @@ pub use error::{CouplingError, Result};
 pub use interface::{
     FluidSide, LinearisedLoad, Load, ParticleSide, Resistance, SideError, SphereState,
 };
+pub use runner::{Run, Sample, Summary, run_scenario};
+pub use scenario::{Loaded, Scenario, ScenarioError};
 pub use schedule::{Limit, TimeStepTable};

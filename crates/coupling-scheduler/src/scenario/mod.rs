@@ -2,17 +2,23 @@
 //!
 //! The DEM part — domain, materials, walls, rods, time control — is what exists today; the
 //! fluid, coupling and output sections arrive with their issues as further optional fields.
-//! Unknown fields are errors; every error names the field path and its line:column in the file.
+//! Unknown fields are errors; every error names the field path and its line:column in the file
+//! ([`locate`](mod@locate) maps field paths to positions). [`load`] reads a file (or the
+//! built-in default) and [`parse`] checks text; [`crate::runner`] builds the DEM system and
+//! runs it.
+
+pub mod locate;
 
 use std::collections::BTreeMap;
+use std::path::Path;
 
 use geometry::Shape;
 use serde::Deserialize;
 
-use crate::locate::{Pos, locate, position_of};
+use locate::{Pos, locate, position_of};
 
 /// The built-in default scenario (`cargo xtask run` with no argument).
-pub const DEFAULT_SCENARIO: &str = include_str!("../../scenarios/default.ron");
+pub const DEFAULT_SCENARIO: &str = include_str!("../../../../scenarios/default.ron");
 /// The file name shown for the embedded default.
 pub const DEFAULT_NAME: &str = "scenarios/default.ron (built in)";
 
@@ -73,6 +79,19 @@ pub struct ContactMaterialSpec {
     pub friction: f64,
     /// Rolling friction μ_r (CDT).
     pub rolling_friction: f64,
+}
+
+impl ContactMaterialSpec {
+    /// The contact-hertz material with these properties.
+    pub fn material(&self) -> contact_hertz::Material {
+        contact_hertz::Material {
+            youngs_modulus: self.youngs_modulus,
+            poisson_ratio: self.poisson_ratio,
+            restitution: self.restitution,
+            friction: self.friction,
+            rolling_friction: self.rolling_friction,
+        }
+    }
 }
 
 /// A rod material: bond elasticity (seed eqs 5–8), density, damping and contact properties.
@@ -213,6 +232,14 @@ impl Default for OutputSpec {
 /// A scenario error: what, where (field path and file position), and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ScenarioError {
+    /// The scenario file cannot be read.
+    #[error("cannot read scenario {path}: {message}")]
+    Read {
+        /// The path as given.
+        path: String,
+        /// The I/O error's message.
+        message: String,
+    },
     /// The text is not valid RON for the schema (syntax, type, unknown or missing field).
     #[error("{file}:{line}:{col}: {message}")]
     Parse {
@@ -273,6 +300,21 @@ impl Loaded {
     }
 }
 
+/// Reads and parses a scenario file, or the built-in default ([`DEFAULT_SCENARIO`], shown as
+/// [`DEFAULT_NAME`]) when `path` is `None`.
+pub fn load(path: Option<&Path>) -> Result<Loaded, ScenarioError> {
+    match path {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| ScenarioError::Read {
+                path: p.display().to_string(),
+                message: e.to_string(),
+            })?;
+            parse(&p.display().to_string(), &text)
+        }
+        None => parse(DEFAULT_NAME, DEFAULT_SCENARIO),
+    }
+}
+
 /// Parses and validates scenario text.
 pub fn parse(file: &str, text: &str) -> Result<Loaded, ScenarioError> {
     let scenario: Scenario =
@@ -303,14 +345,7 @@ fn fmt3(v: &[f64; 3]) -> String {
 }
 
 fn check_contact(l: &Loaded, path: &str, c: &ContactMaterialSpec) -> Result<(), ScenarioError> {
-    let m = contact_hertz::Material {
-        youngs_modulus: c.youngs_modulus,
-        poisson_ratio: c.poisson_ratio,
-        restitution: c.restitution,
-        friction: c.friction,
-        rolling_friction: c.rolling_friction,
-    };
-    m.validate().map_err(|e| match e {
+    c.material().validate().map_err(|e| match e {
         contact_hertz::ContactError::InvalidMaterial {
             field,
             value,
@@ -339,7 +374,7 @@ fn validate(l: &Loaded) -> Result<(), ScenarioError> {
     }
     check_contact(l, "wall_material", &s.wall_material)?;
     // Rod-material ranges are checked by dem-bonds (mapped back to positions by
-    // `run::locate_dem_error`); only the contact part is checked here, by contact-hertz.
+    // `runner::locate_dem_error`); only the contact part is checked here, by contact-hertz.
     for (name, m) in &s.materials {
         check_contact(l, &format!("materials.{name:?}.contact"), &m.contact)?;
     }
@@ -391,4 +426,26 @@ fn validate(l: &Loaded) -> Result<(), ScenarioError> {
         return Err(l.invalid("output.samples", 0, "must be >= 1"));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn load_reads_the_default_and_names_an_unreadable_file() {
+        let l = load(None).expect("the built-in default parses");
+        assert_eq!(
+            (l.file.as_str(), l.text.as_str()),
+            (DEFAULT_NAME, DEFAULT_SCENARIO)
+        );
+        let missing = Path::new("no/such/scenario.ron");
+        match load(Some(missing)) {
+            Err(ScenarioError::Read { path, message }) => {
+                assert_eq!(path, missing.display().to_string());
+                assert!(!message.is_empty());
+            }
+            other => panic!("expected a read error, got {other:?}"),
+        }
+    }
 }

@@ -1,0 +1,518 @@
+//! Running a scenario (DESIGN §5): the DEM inputs of a loaded scenario with Δt chosen from the
+//! stability criteria ([`dem_inputs`]), DEM errors mapped back to the field and file position
+//! ([`locate_dem_error`]), the start-up time-step table ([`timestep_table`]), the run loop in
+//! `output.samples` chunks ([`Run::execute`]) and the run summary with the per-rod shape and
+//! motion measures ([`Summary`], [`rod_summaries`]).
+//!
+//! Nothing here prints or writes files: `cargo xtask run|check` shows the table, each
+//! [`Sample`] (through the callback) and the summary, and writes `summary.json`.
+//!
+//! ```
+//! use coupling_scheduler::runner::Run;
+//! use coupling_scheduler::scenario::{self, DEFAULT_NAME, DEFAULT_SCENARIO};
+//!
+//! // Check the built-in default, as `cargo xtask check` does: parse, validate, build.
+//! let loaded = scenario::parse(DEFAULT_NAME, DEFAULT_SCENARIO)?;
+//! assert_eq!(loaded.scenario.name, "rod-drop");
+//! let run = Run::new(loaded)?;
+//! assert_eq!(run.system().spheres().len(), 40);
+//! assert!(run.timestep_table().contains("← limiting"));
+//!
+//! // Run it shortened to 10 ms, counting the progress samples.
+//! let text = DEFAULT_SCENARIO.replacen("end: 1.0", "end: 0.01", 1);
+//! let mut samples = 0;
+//! let short = scenario::parse("short.ron", &text)?;
+//! let summary = coupling_scheduler::run_scenario(short, |_| samples += 1)?;
+//! assert_eq!((summary.status.as_str(), samples), ("completed", 10));
+//! assert!(summary.time >= 0.01 && summary.rods.len() == 2);
+//! # Ok::<(), coupling_scheduler::ScenarioError>(())
+//! ```
+
+use std::time::Instant;
+
+use dem_bonds::error::{DemError, Owner};
+use dem_bonds::material::{BondBreakage, RodMaterial};
+use dem_bonds::rod::{Centreline, RodSpec};
+use dem_bonds::system::{DemConfig, DemSystem, EnergyReport, estimate_time_step};
+use dem_bonds::timestep::TimeStepReport;
+use glam::DVec3;
+use serde::Serialize;
+
+use crate::scenario::{CentrelineSpec, DtSpec, Loaded, ScenarioError};
+
+/// The DEM inputs of a scenario.
+pub struct DemInputs {
+    /// System configuration (Δt chosen).
+    pub config: DemConfig,
+    /// Material table (in the scenario's name order).
+    pub materials: Vec<RodMaterial>,
+    /// Material names, same order.
+    pub material_names: Vec<String>,
+    /// Rods.
+    pub rods: Vec<RodSpec>,
+    /// The time-step criteria.
+    pub report: TimeStepReport,
+}
+
+/// Translates a DEM error into a scenario error at the right field and file position.
+pub fn locate_dem_error(l: &Loaded, names: &[String], e: DemError) -> ScenarioError {
+    let rod_path = |o: &Owner| match o {
+        Owner::Rod { rod, .. } => format!("rods[{rod}].centreline"),
+        Owner::Free { index } => format!("spheres[{index}]"),
+    };
+    match &e {
+        DemError::InvalidRod {
+            rod,
+            field,
+            value,
+            reason,
+        } => l.invalid(&format!("rods[{rod}].{field}"), value, reason.clone()),
+        DemError::InvalidMaterial {
+            index,
+            field,
+            value,
+            reason,
+        } => {
+            let name = names.get(*index).cloned().unwrap_or_default();
+            let field = field
+                .replace("poisson_ratio", "bond_poisson_ratio")
+                .replace("contact.bond_", "contact.");
+            l.invalid(
+                &format!("materials.{name:?}.{field}"),
+                value,
+                reason.clone(),
+            )
+        }
+        DemError::TimeStepTooLarge { dt, .. } => l.invalid("time.dt", dt, e.to_string()),
+        DemError::Overlap { owner_a, .. } => {
+            l.invalid(&rod_path(owner_a), "initial state", e.to_string())
+        }
+        DemError::OutsideDomain {
+            owner, position, ..
+        } => l.invalid(&rod_path(owner), format!("{position}"), e.to_string()),
+        DemError::InvalidConfig {
+            field,
+            value,
+            reason,
+        } => {
+            let path = match field.as_str() {
+                f if f.starts_with("domain_") => f
+                    .replacen("domain_", "domain.", 1)
+                    .replace(".x", ".0")
+                    .replace(".y", ".1")
+                    .replace(".z", ".2"),
+                f if f.starts_with("wall_material") => f.to_string(),
+                "walls" => "walls".to_string(),
+                "gravity" => "gravity".to_string(),
+                "skin" => "neighbour.skin_fraction".to_string(),
+                _ => "time".to_string(),
+            };
+            l.invalid(&path, value, reason.clone())
+        }
+        _ => l.invalid("", "", e.to_string()),
+    }
+}
+
+/// Maps a validated scenario to DEM inputs, choosing Δt from the stability criteria.
+pub fn dem_inputs(l: &Loaded) -> Result<DemInputs, ScenarioError> {
+    let s = &l.scenario;
+    let material_names: Vec<String> = s.materials.keys().cloned().collect();
+    let materials: Vec<RodMaterial> = s
+        .materials
+        .values()
+        .map(|m| RodMaterial {
+            bond_youngs_modulus: m.bond_youngs_modulus,
+            poisson_ratio: m.bond_poisson_ratio,
+            density: m.density,
+            bond_damping: m.bond_damping,
+            contact: m.contact.material(),
+            breakage: m.breakage.map(|b| BondBreakage {
+                normal_strength: b.normal_strength,
+                shear_strength: b.shear_strength,
+            }),
+        })
+        .collect();
+    let rods: Vec<RodSpec> = s
+        .rods
+        .iter()
+        .map(|r| RodSpec {
+            material: material_names
+                .iter()
+                .position(|n| *n == r.material)
+                .unwrap_or(0),
+            radius: r.radius,
+            centreline: match &r.centreline {
+                CentrelineSpec::Straight {
+                    start,
+                    direction,
+                    spheres,
+                } => Centreline::Straight {
+                    start: DVec3::from_array(*start),
+                    direction: DVec3::from_array(*direction),
+                    spheres: *spheres,
+                },
+                CentrelineSpec::Polyline { points, spheres } => Centreline::Polyline {
+                    points: points.iter().map(|p| DVec3::from_array(*p)).collect(),
+                    spheres: *spheres,
+                },
+            },
+            velocity: DVec3::from_array(r.velocity),
+            angular_velocity: DVec3::from_array(r.angular_velocity),
+            clamped: r.clamped.clone(),
+        })
+        .collect();
+    let report = estimate_time_step(&materials, &rods, &[])
+        .map_err(|e| locate_dem_error(l, &material_names, e))?;
+    let dt = match s.time.dt {
+        DtSpec::Auto { fraction } => fraction * report.limit,
+        DtSpec::Fixed(dt) => dt,
+    };
+    let r_min = s
+        .rods
+        .iter()
+        .map(|r| r.radius)
+        .fold(f64::INFINITY, f64::min);
+    let config = DemConfig {
+        domain_min: DVec3::from_array(s.domain.min),
+        domain_max: DVec3::from_array(s.domain.max),
+        gravity: DVec3::from_array(s.gravity),
+        dt,
+        allow_unstable_dt: s.time.allow_unstable_dt,
+        skin: s.neighbour.skin_fraction * r_min,
+        walls: geometry::Geometry {
+            walls: s
+                .walls
+                .iter()
+                .map(|w| geometry::Wall::new(w.name.clone(), w.shape.clone()))
+                .collect(),
+        },
+        wall_material: s.wall_material.material(),
+        contacts: true,
+        max_speed: None,
+    };
+    Ok(DemInputs {
+        config,
+        materials,
+        material_names,
+        rods,
+        report,
+    })
+}
+
+/// The start-up table of time scales: every criterion, the chosen Δt and the limiting one.
+pub fn timestep_table(inp: &DemInputs, end: f64) -> String {
+    let mut s = String::from("DEM time-step criteria\n");
+    s += &format!("  {:<58} {:>12}  {}\n", "criterion", "limit (s)", "set by");
+    for c in &inp.report.criteria {
+        let mark = if c.criterion == inp.report.limiting {
+            " ← limiting"
+        } else {
+            ""
+        };
+        s += &format!(
+            "  {:<58} {:>12.4e}  {}{}\n",
+            c.criterion.to_string(),
+            c.limit,
+            c.detail,
+            mark
+        );
+    }
+    let dt = inp.config.dt;
+    s += &format!(
+        "  chosen dt = {dt:.4e} s = {:.3} × limit{}; {} steps to t = {end} s\n",
+        dt / inp.report.limit,
+        if dt > inp.report.limit {
+            " (ABOVE the limit: allow_unstable_dt)"
+        } else {
+            ""
+        },
+        (end / dt).ceil() as u64
+    );
+    s
+}
+
+/// Per-rod shape and motion measures of the summary (DESIGN §5 analysis).
+#[derive(Debug, Clone, Serialize)]
+pub struct RodSummary {
+    /// Rod index.
+    pub rod: usize,
+    /// Centre of mass (m).
+    pub centre_of_mass: [f64; 3],
+    /// Centre-of-mass speed (m/s).
+    pub speed: f64,
+    /// End-to-end distance / contour length (1 = straight).
+    pub end_to_end_ratio: f64,
+    /// Largest discrete curvature θ_k / l_b over the interior spheres (1/m).
+    pub max_curvature: f64,
+    /// Lowest sphere bottom z − r (m).
+    pub lowest_point: f64,
+}
+
+/// Shape and motion measures of every rod.
+pub fn rod_summaries(sys: &DemSystem) -> Vec<RodSummary> {
+    let sp = sys.spheres();
+    sys.rods()
+        .iter()
+        .enumerate()
+        .map(|(k, r)| {
+            let idx: Vec<usize> = (0..r.spheres)
+                .filter_map(|j| sys.index_of(r.id(j)))
+                .collect();
+            let m: f64 = idx.iter().map(|&i| sp.mass[i]).sum();
+            let com = idx
+                .iter()
+                .map(|&i| sp.position[i] * sp.mass[i])
+                .sum::<DVec3>()
+                / m;
+            let v = idx
+                .iter()
+                .map(|&i| sp.velocity[i] * sp.mass[i])
+                .sum::<DVec3>()
+                / m;
+            let contour: f64 = idx
+                .windows(2)
+                .map(|w| sp.position[w[1]].distance(sp.position[w[0]]))
+                .sum();
+            let ee = match (idx.first(), idx.last()) {
+                (Some(&a), Some(&b)) if idx.len() > 1 => {
+                    sp.position[b].distance(sp.position[a]) / contour
+                }
+                _ => 1.0,
+            };
+            let mut kmax: f64 = 0.0;
+            for w in idx.windows(3) {
+                let (a, b) = (
+                    sp.position[w[1]] - sp.position[w[0]],
+                    sp.position[w[2]] - sp.position[w[1]],
+                );
+                let l = 0.5 * (a.length() + b.length());
+                kmax = kmax.max(a.angle_between(b) / l);
+            }
+            let low = idx
+                .iter()
+                .map(|&i| sp.position[i].z - sp.radius[i])
+                .fold(f64::INFINITY, f64::min);
+            RodSummary {
+                rod: k,
+                centre_of_mass: com.to_array(),
+                speed: v.length(),
+                end_to_end_ratio: ee,
+                max_curvature: kmax,
+                lowest_point: low,
+            }
+        })
+        .collect()
+}
+
+/// The run summary (`cargo xtask run` writes it to `summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// `completed` or `unstable`.
+    pub status: String,
+    /// Diagnosis when the run stopped early.
+    pub diagnosis: Option<String>,
+    /// Simulated time reached (s).
+    pub time: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// DEM step (s).
+    pub dt: f64,
+    /// Spheres.
+    pub spheres: usize,
+    /// Wall-clock seconds.
+    pub wall_seconds: f64,
+    /// Sphere-steps per wall-clock second.
+    pub sphere_steps_per_second: f64,
+    /// Final energies (J).
+    pub energy: EnergyReport,
+    /// Per-rod measures.
+    pub rods: Vec<RodSummary>,
+    /// Time-step criteria.
+    pub timestep: TimeStepReport,
+}
+
+/// One progress sample, taken after each of the run's `output.samples` chunks of steps.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    /// Simulated time (s).
+    pub time: f64,
+    /// Steps taken so far.
+    pub steps: u64,
+    /// Steps of the whole run.
+    pub total_steps: u64,
+    /// Energies (J).
+    pub energy: EnergyReport,
+    /// Sphere–sphere contacts at the last force evaluation.
+    pub pair_contacts: usize,
+    /// Sphere–wall contacts at the last force evaluation.
+    pub wall_contacts: usize,
+    /// Largest sphere speed (m/s).
+    pub max_speed: f64,
+}
+
+/// A scenario ready to run: its DEM inputs and the built system.
+pub struct Run {
+    loaded: Loaded,
+    inputs: DemInputs,
+    system: DemSystem,
+}
+
+impl Run {
+    /// Maps the scenario to DEM inputs and builds the system (errors located in the file).
+    pub fn new(loaded: Loaded) -> Result<Self, ScenarioError> {
+        let inputs = dem_inputs(&loaded)?;
+        let system = DemSystem::new(
+            inputs.config.clone(),
+            inputs.materials.clone(),
+            &inputs.rods,
+            &[],
+        )
+        .map_err(|e| locate_dem_error(&loaded, &inputs.material_names, e))?;
+        Ok(Self {
+            loaded,
+            inputs,
+            system,
+        })
+    }
+
+    /// The loaded scenario.
+    pub fn loaded(&self) -> &Loaded {
+        &self.loaded
+    }
+
+    /// The DEM inputs (Δt chosen, time-step criteria).
+    pub fn inputs(&self) -> &DemInputs {
+        &self.inputs
+    }
+
+    /// The DEM system, in its current state.
+    pub fn system(&self) -> &DemSystem {
+        &self.system
+    }
+
+    /// The start-up time-step table ([`timestep_table`] to the scenario's end time).
+    pub fn timestep_table(&self) -> String {
+        timestep_table(&self.inputs, self.loaded.scenario.time.end)
+    }
+
+    /// Steps to the scenario's end time.
+    pub fn total_steps(&self) -> u64 {
+        (self.loaded.scenario.time.end / self.system.dt()).ceil() as u64
+    }
+
+    /// Runs to the scenario's end time in `output.samples` chunks, calling `on_sample` after
+    /// each; an unstable stop ends the run early with status `unstable` and a diagnosis naming
+    /// the criteria the step violates.
+    pub fn execute(&mut self, mut on_sample: impl FnMut(&Sample)) -> Summary {
+        let total_steps = self.total_steps();
+        let sys = &mut self.system;
+        let dt = sys.dt();
+        let samples = self.loaded.scenario.output.samples as u64;
+        let chunk = total_steps.div_ceil(samples).max(1);
+        let t0 = Instant::now();
+        let mut status = ("completed".to_string(), None);
+        while sys.step_count() < total_steps {
+            let n = chunk.min(total_steps - sys.step_count());
+            match sys.advance(n) {
+                Ok(stats) => {
+                    let (pair_contacts, wall_contacts) = stats
+                        .contacts
+                        .map(|c| (c.pair_contacts, c.wall_contacts))
+                        .unwrap_or((0, 0));
+                    on_sample(&Sample {
+                        time: sys.time(),
+                        steps: sys.step_count(),
+                        total_steps,
+                        energy: sys.energy(),
+                        pair_contacts,
+                        wall_contacts,
+                        max_speed: sys
+                            .spheres()
+                            .velocity
+                            .iter()
+                            .map(|v| v.length())
+                            .fold(0.0, f64::max),
+                    });
+                }
+                Err(e) => {
+                    let exceeded: Vec<String> = self
+                        .inputs
+                        .report
+                        .criteria
+                        .iter()
+                        .filter(|c| dt > c.limit)
+                        .map(|c| {
+                            format!(
+                                "{} (dt = {:.2} × its limit {:.3e} s)",
+                                c.criterion,
+                                dt / c.limit,
+                                c.limit
+                            )
+                        })
+                        .collect();
+                    let why = if exceeded.is_empty() {
+                        format!("{e}")
+                    } else {
+                        format!("{e}; the step violates: {}", exceeded.join(", "))
+                    };
+                    status = ("unstable".to_string(), Some(why));
+                    break;
+                }
+            }
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let sys = &self.system;
+        Summary {
+            scenario: self.loaded.scenario.name.clone(),
+            status: status.0,
+            diagnosis: status.1,
+            time: sys.time(),
+            steps: sys.step_count(),
+            dt,
+            spheres: sys.spheres().len(),
+            wall_seconds: wall,
+            sphere_steps_per_second: sys.spheres().len() as f64 * sys.step_count() as f64
+                / wall.max(1e-12),
+            energy: sys.energy(),
+            rods: rod_summaries(sys),
+            timestep: self.inputs.report.clone(),
+        }
+    }
+}
+
+/// Builds and runs a loaded scenario ([`Run::new`], [`Run::execute`]); pass `|_| {}` for no
+/// progress callback.
+pub fn run_scenario(
+    loaded: Loaded,
+    on_sample: impl FnMut(&Sample),
+) -> Result<Summary, ScenarioError> {
+    Ok(Run::new(loaded)?.execute(on_sample))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{DEFAULT_SCENARIO, parse};
+
+    #[test]
+    fn an_unstable_stop_is_a_summary_naming_the_violated_criteria() {
+        let text = DEFAULT_SCENARIO
+            .replacen("end: 1.0", "end: 0.05", 1)
+            .replacen(
+                "dt: Auto(fraction: 1.0)",
+                "dt: Fixed(1.0e-3), allow_unstable_dt: true",
+                1,
+            );
+        let mut run = Run::new(parse("test.ron", &text).expect("parses")).expect("builds");
+        assert_eq!(run.total_steps(), 50);
+        let mut last = None;
+        let summary = run.execute(|s| last = Some(s.steps));
+        assert_eq!(summary.status, "unstable");
+        let why = summary.diagnosis.expect("a diagnosis");
+        assert!(why.contains("the step violates: Rayleigh"), "{why}");
+        assert!(summary.steps < 50 && last.is_none_or(|n| n < summary.steps));
+        assert_eq!(summary.steps, run.system().step_count());
+    }
+}
