@@ -42,6 +42,8 @@ pub mod error;
 pub mod interface;
 pub mod mock;
 pub mod resistance;
+pub mod runner;
+pub mod scenario;
 pub mod schedule;
 pub mod setup;
 
@@ -50,4 +52,6 @@ pub use error::{CouplingError, Result};
 pub use interface::{
     FluidSide, LinearisedLoad, Load, ParticleSide, Resistance, SideError, SphereState,
 };
+pub use runner::{Run, Sample, Summary, run_scenario};
+pub use scenario::{Loaded, Scenario, ScenarioError};
 pub use schedule::{Limit, TimeStepTable};
