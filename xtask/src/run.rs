@@ -57,6 +57,12 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
         rayon::current_num_threads()
     );
     print!("{}", run.timestep_table());
+    let l_has_flow = l.scenario.flow.is_some();
+    if l_has_flow {
+        println!(
+            "coupled run: the DEM table above is the particle side; the coupling table follows"
+        );
+    }
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&l.scenario.name));
     std::fs::create_dir_all(&out_dir)?;
 
@@ -80,15 +86,42 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
             bar.println(row);
         }
     };
-    emit(&format!(
-        "{:>10} {:>12} {:>12} {:>12} {:>9} {:>9} {:>12}",
-        "t (s)", "E_kin (J)", "E_bond (J)", "E_total (J)", "contacts", "walls", "max v (m/s)"
-    ));
-    let summary = run.execute(|s| {
-        emit(&sample_row(s));
-        bar.set_position(s.steps);
-        bar.set_message(format!("t = {:.4} / {end} s", s.time));
-    });
+    let summary = if l_has_flow {
+        bar.set_length(1000);
+        let t0 = std::time::Instant::now();
+        let mut last_print = 0.0f64;
+        run.execute_coupled(
+            |t| emit(&format!("coupling time steps (start-up):\n{t}")),
+            |s| {
+            bar.set_position((1000.0 * s.time / s.end).min(1000.0) as u64);
+            let wall = t0.elapsed().as_secs_f64();
+            let rate = s.intervals as f64 / wall.max(1e-9);
+            let eta = wall * (s.end - s.time).max(0.0) / s.time.max(1e-300);
+            bar.set_message(format!(
+                "t = {:.4e} / {:.4e} s, {rate:.2} intervals/s, ETA {eta:.0} s",
+                s.time, s.end
+            ));
+            if bar.is_hidden() && (wall - last_print >= 5.0 || s.time >= s.end) {
+                last_print = wall;
+                emit(&format!(
+                    "t = {:.4e} / {:.4e} s  interval {:>5} ({:.2e} s, {} substeps)  rod centre ({:.2}, {:.2}, {:.2}) µm  {rate:.2} intervals/s  ETA {eta:.0} s",
+                    s.time, s.end, s.intervals, s.interval, s.substeps,
+                    s.centre_of_mass.x * 1e6, s.centre_of_mass.y * 1e6, s.centre_of_mass.z * 1e6
+                ));
+            }
+        },
+        )?
+    } else {
+        emit(&format!(
+            "{:>10} {:>12} {:>12} {:>12} {:>9} {:>9} {:>12}",
+            "t (s)", "E_kin (J)", "E_bond (J)", "E_total (J)", "contacts", "walls", "max v (m/s)"
+        ));
+        run.execute(|s| {
+            emit(&sample_row(s));
+            bar.set_position(s.steps);
+            bar.set_message(format!("t = {:.4} / {end} s", s.time));
+        })
+    };
     if let Some(why) = &summary.diagnosis {
         bar.abandon();
         eprintln!("run stopped: {why}");
@@ -119,6 +152,22 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
             r.end_to_end_ratio,
             r.max_curvature,
             r.lowest_point
+        );
+    }
+    if let Some(c) = &summary.coupled {
+        println!(
+            "  {} intervals (mean {:.3e} s, CI/tau_p {:.1} at the end), {} cells; wall: fluid {:.1} s, DEM {:.1} s, coupler {:.2} s",
+            c.intervals,
+            c.mean_interval,
+            c.ci_over_tau,
+            c.cells,
+            c.fluid_seconds,
+            c.dem_seconds,
+            c.coupler_seconds
+        );
+        println!(
+            "  pressure drop {:.4} Pa, flow rate {:.4e} m³/s, min gap to the walls {:.3e} m (sphere id {})",
+            c.pressure_drop, c.flow_rate, c.min_wall_gap, c.min_wall_gap_sphere
         );
     }
     println!("  written: {}", file.display());

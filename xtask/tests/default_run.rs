@@ -1,11 +1,15 @@
-//! The default scenario runs to completion and ends in the physically expected state.
+//! The DEM-only scenario (scenarios/rod-drop.ron, the default before the coupled pore run) runs to
+//! completion and ends in the physically expected state.
 
 use validation::{Check, Tolerance, assert_checks};
 
 #[test]
 fn default_scenario_runs_and_rods_come_to_rest_where_expected() {
     let out = std::env::temp_dir().join(format!("rodflow-default-run-{}", std::process::id()));
-    let s = xtask::run::run(None, Some(out.clone()), true).expect("default scenario runs");
+    let rod_drop =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/rod-drop.ron");
+    let s =
+        xtask::run::run(Some(&rod_drop), Some(out.clone()), true).expect("rod-drop scenario runs");
     assert_eq!(s.status, "completed");
     assert!(out.join("summary.json").is_file(), "summary.json written");
 

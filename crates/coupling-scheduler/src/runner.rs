@@ -1,4 +1,5 @@
-//! Running a scenario (DESIGN §5): the DEM inputs of a loaded scenario with Δt chosen from the
+//! Running a scenario (DESIGN §5): DEM-only ([`Run::execute`]) or coupled to the fluid of its
+//! `flow` section ([`Run::execute_coupled`], [`crate::setup`]); the DEM inputs of a loaded scenario with Δt chosen from the
 //! stability criteria ([`dem_inputs`]), DEM errors mapped back to the field and file position
 //! ([`locate_dem_error`]), the start-up time-step table ([`timestep_table`]), the run loop in
 //! `output.samples` chunks ([`Run::execute`]) and the run summary with the per-rod shape and
@@ -13,18 +14,21 @@
 //!
 //! // Check the built-in default, as `cargo xtask check` does: parse, validate, build.
 //! let loaded = scenario::parse(DEFAULT_NAME, DEFAULT_SCENARIO)?;
-//! assert_eq!(loaded.scenario.name, "rod-drop");
+//! assert_eq!(loaded.scenario.name, "pore");
 //! let run = Run::new(loaded)?;
-//! assert_eq!(run.system().spheres().len(), 40);
+//! assert_eq!(run.system().spheres().len(), 6);
 //! assert!(run.timestep_table().contains("← limiting"));
 //!
-//! // Run it shortened to 10 ms, counting the progress samples.
-//! let text = DEFAULT_SCENARIO.replacen("end: 1.0", "end: 0.01", 1);
-//! let mut samples = 0;
-//! let short = scenario::parse("short.ron", &text)?;
-//! let summary = coupling_scheduler::run_scenario(short, |_| samples += 1)?;
-//! assert_eq!((summary.status.as_str(), samples), ("completed", 10));
-//! assert!(summary.time >= 0.01 && summary.rods.len() == 2);
+//! // Run the coupled pore scenario shortened to 0.2 ms: the start-up table of eqs 10–14, one
+//! // sample per coupling interval, a summary with the coupled figures.
+//! let text = DEFAULT_SCENARIO.replacen("end: 0.012", "end: 2.0e-4", 1);
+//! let mut run = Run::new(scenario::parse("short.ron", &text)?)?;
+//! let (mut table, mut samples) = (String::new(), 0);
+//! let summary = run.execute_coupled(|t| table = t.to_string(), |_| samples += 1)?;
+//! assert!(table.contains("eq 14") && table.contains("CI / tau_p"));
+//! let c = summary.coupled.expect("coupled figures");
+//! assert_eq!((summary.status.as_str(), c.intervals), ("completed", samples));
+//! assert!(summary.time >= 2.0e-4 && c.pressure_drop > 9.0);
 //! # Ok::<(), coupling_scheduler::ScenarioError>(())
 //! ```
 
@@ -38,6 +42,7 @@ use dem_bonds::timestep::TimeStepReport;
 use glam::DVec3;
 use serde::Serialize;
 
+use crate::error::CouplingError;
 use crate::scenario::{CentrelineSpec, DtSpec, Loaded, ScenarioError};
 
 /// The DEM inputs of a scenario.
@@ -331,6 +336,59 @@ pub struct Summary {
     pub rods: Vec<RodSummary>,
     /// Time-step criteria.
     pub timestep: TimeStepReport,
+    /// The coupled run's figures (absent for a DEM-only run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coupled: Option<CoupledSummary>,
+}
+
+/// What a coupled run reports at its end.
+#[derive(Debug, Clone, Serialize)]
+pub struct CoupledSummary {
+    /// The time-step table of the last interval (eqs 10–14, as printed).
+    pub table: String,
+    /// The start-up table.
+    pub startup_table: String,
+    /// Coupling intervals (fluid steps).
+    pub intervals: u64,
+    /// Mean coupling interval (s).
+    pub mean_interval: f64,
+    /// CI / τ_p of the last interval.
+    pub ci_over_tau: f64,
+    /// Wall seconds in the fluid steps.
+    pub fluid_seconds: f64,
+    /// Wall seconds in the DEM substeps.
+    pub dem_seconds: f64,
+    /// Wall seconds in the coupler.
+    pub coupler_seconds: f64,
+    /// Fluid cells.
+    pub cells: usize,
+    /// Pressure drop between the centres of the first and last cell layers along x (Pa).
+    pub pressure_drop: f64,
+    /// Flow rate through the plane x = mid-domain (m³/s).
+    pub flow_rate: f64,
+    /// Smallest gap between a sphere surface and a static wall (m).
+    pub min_wall_gap: f64,
+    /// Sphere id with the smallest gap.
+    pub min_wall_gap_sphere: u64,
+}
+
+/// One progress sample of a coupled run, after every coupling interval.
+#[derive(Debug, Clone, Copy)]
+pub struct CoupledSample {
+    /// Simulated time (s).
+    pub time: f64,
+    /// End time (s).
+    pub end: f64,
+    /// Intervals so far.
+    pub intervals: u64,
+    /// This interval (s).
+    pub interval: f64,
+    /// DEM substeps of this interval.
+    pub substeps: u64,
+    /// Rods' mean centre of mass (m).
+    pub centre_of_mass: DVec3,
+    /// Largest sphere speed (m/s).
+    pub max_speed: f64,
 }
 
 /// One progress sample, taken after each of the run's `output.samples` chunks of steps.
@@ -370,6 +428,10 @@ impl Run {
             &[],
         )
         .map_err(|e| locate_dem_error(&loaded, &inputs.material_names, e))?;
+        if let Some(flow) = &loaded.scenario.flow {
+            flow.validate()
+                .map_err(|e| locate_coupling_error(&loaded, e))?;
+        }
         Ok(Self {
             loaded,
             inputs,
@@ -478,7 +540,129 @@ impl Run {
             energy: sys.energy(),
             rods: rod_summaries(sys),
             timestep: self.inputs.report.clone(),
+            coupled: None,
         }
+    }
+}
+
+/// Translates a coupler set-up error into a scenario error under `flow.`.
+pub fn locate_coupling_error(l: &Loaded, e: CouplingError) -> ScenarioError {
+    match e {
+        CouplingError::InvalidParameter {
+            field,
+            value,
+            reason,
+        } => {
+            let path = if field.starts_with("particles") || field == "time" {
+                "time.dt".to_string()
+            } else {
+                format!("flow.{field}")
+            };
+            l.invalid(&path, &value, reason)
+        }
+        other => l.invalid("flow", "(see reason)", other.to_string()),
+    }
+}
+
+impl Run {
+    /// Runs the coupled scenario (its `flow` section) to the end time, calling `on_start` with
+    /// the start-up time-step table (eqs 10–14) and `on_sample` after every coupling interval; a failure mid-run ends it with status `unstable` and the
+    /// diagnosis (step, time, sphere or solve), and the summary is still returned.
+    pub fn execute_coupled(
+        &mut self,
+        on_start: impl FnOnce(&crate::schedule::TimeStepTable),
+        mut on_sample: impl FnMut(&CoupledSample),
+    ) -> Result<Summary, ScenarioError> {
+        let flow = self.loaded.scenario.flow.ok_or_else(|| {
+            self.loaded.invalid(
+                "flow",
+                "absent",
+                "a coupled run needs a flow section".to_string(),
+            )
+        })?;
+        let walls = self.inputs.config.walls.clone();
+        let mut c = flow
+            .build(self.system.clone(), &walls)
+            .map_err(|e| locate_coupling_error(&self.loaded, e))?;
+        let startup_table = c.table().to_string();
+        on_start(c.table());
+        let end = self.loaded.scenario.time.end;
+        let t0 = Instant::now();
+        let mut status = ("completed".to_string(), None);
+        let r = c.run_until(end, |c, r| {
+            let s = c.spheres();
+            let com = s.iter().map(|s| s.position).sum::<DVec3>() / s.len().max(1) as f64;
+            on_sample(&CoupledSample {
+                time: r.time,
+                end,
+                intervals: r.step,
+                interval: r.interval,
+                substeps: r.substeps,
+                centre_of_mass: com,
+                max_speed: s.iter().map(|s| s.velocity.length()).fold(0.0, f64::max),
+            });
+            true
+        });
+        if let Err(e) = r {
+            status = ("unstable".to_string(), Some(e.to_string()));
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let totals = *c.totals();
+        let table = c.table().to_string();
+        let ci_over_tau = c.table().ci_over_tau;
+        let (fluid, parts) = c.into_parts();
+        let solver = fluid.solver();
+        let g = solver.grid();
+        let (lo, hi) = (g.origin, g.max());
+        let h = g.spacing;
+        let mid = 0.5 * (lo + hi);
+        let p_in = solver.pressure_at(DVec3::new(lo.x + 0.5 * h, mid.y, mid.z));
+        let p_out = solver.pressure_at(DVec3::new(hi.x - 0.5 * h, mid.y, mid.z));
+        let pressure_drop = match (p_in, p_out) {
+            (Ok(a), Ok(b)) => a - b,
+            _ => f64::NAN,
+        };
+        let flow_rate = solver.flow_rate(0, mid.x).unwrap_or(f64::NAN);
+        self.system = parts.system().clone();
+        let sys = &self.system;
+        let sp = sys.spheres();
+        let (mut gap, mut gap_id) = (f64::INFINITY, u64::MAX);
+        for k in 0..sp.len() {
+            let d = walls.signed_distance(sp.position[k]) - sp.radius[k];
+            if d < gap {
+                gap = d;
+                gap_id = sp.id[k];
+            }
+        }
+        Ok(Summary {
+            scenario: self.loaded.scenario.name.clone(),
+            status: status.0,
+            diagnosis: status.1,
+            time: sys.time(),
+            steps: sys.step_count(),
+            dt: sys.dt(),
+            spheres: sp.len(),
+            wall_seconds: wall,
+            sphere_steps_per_second: sp.len() as f64 * sys.step_count() as f64 / wall.max(1e-12),
+            energy: sys.energy(),
+            rods: rod_summaries(sys),
+            timestep: self.inputs.report.clone(),
+            coupled: Some(CoupledSummary {
+                table,
+                startup_table,
+                intervals: totals.step,
+                mean_interval: totals.interval / totals.step.max(1) as f64,
+                ci_over_tau,
+                fluid_seconds: totals.fluid_seconds,
+                dem_seconds: totals.dem_seconds,
+                coupler_seconds: totals.coupler_seconds,
+                cells: g.n_cells(),
+                pressure_drop,
+                flow_rate,
+                min_wall_gap: gap,
+                min_wall_gap_sphere: gap_id,
+            }),
+        })
     }
 }
 
@@ -494,17 +678,18 @@ pub fn run_scenario(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::{DEFAULT_SCENARIO, parse};
+    use crate::scenario::parse;
+
+    /// The DEM-only scenario.
+    const ROD_DROP: &str = include_str!("../../../scenarios/rod-drop.ron");
 
     #[test]
     fn an_unstable_stop_is_a_summary_naming_the_violated_criteria() {
-        let text = DEFAULT_SCENARIO
-            .replacen("end: 1.0", "end: 0.05", 1)
-            .replacen(
-                "dt: Auto(fraction: 1.0)",
-                "dt: Fixed(1.0e-3), allow_unstable_dt: true",
-                1,
-            );
+        let text = ROD_DROP.replacen("end: 1.0", "end: 0.05", 1).replacen(
+            "dt: Auto(fraction: 1.0)",
+            "dt: Fixed(1.0e-3), allow_unstable_dt: true",
+            1,
+        );
         let mut run = Run::new(parse("test.ron", &text).expect("parses")).expect("builds");
         assert_eq!(run.total_steps(), 50);
         let mut last = None;

@@ -173,10 +173,7 @@ impl CoupledSpec {
         if !(c.cfl > 0.0 && c.cfl <= 1.0) {
             return Err(invalid("coupling.cfl", c.cfl, "must be in (0, 1]"));
         }
-        positive(
-            "coupling.min_cells_per_diameter",
-            c.min_cells_per_diameter,
-        )?;
+        positive("coupling.min_cells_per_diameter", c.min_cells_per_diameter)?;
         match c.fluid_step {
             FluidStep::Adaptive { dt_max } if dt_max.is_nan() || dt_max <= 0.0 => Err(invalid(
                 "coupling.fluid_step.dt_max",

@@ -54,7 +54,7 @@ pub enum FluidError {
         reason: &'static str,
     },
     /// A sphere overlaps a static wall (the wall geometry's signed distance at its centre is
-    /// less than its radius).
+    /// less than its radius by more than the contact overlap `ib::CONTACT_OVERLAP`).
     #[error(
         "sphere {index} at {centre:?} with radius {radius:e} m overlaps a static wall (distance to the wall {distance:e} m)"
     )]

@@ -28,6 +28,10 @@ use crate::mask::{BC_FIXED, IB, SOLID, SignedDistance, THETA_MIN, UNKNOWN, cross
 use crate::stencil::{Nullspace, Stencil};
 use glam::DVec3;
 
+/// Overlap of a sphere with a static wall accepted as contact, as a fraction of its radius
+/// (Hertz overlaps of a DEM contact are well below 1 % of the radius; a deeper cut is an error).
+pub const CONTACT_OVERLAP: f64 = 0.02;
+
 /// Lower clamp of the Schur-complement scaling (smaller values over-correct some cut-cell
 /// modes and make the steady-state iteration oscillate; 0.3 was the fastest in the C4 runs).
 const SCHUR_MIN: f64 = 0.3;
@@ -237,7 +241,9 @@ impl IbState {
         a.min(b)
     }
 
-    /// Rejects spheres that are non-finite, unresolved, leave the domain or cut a wall.
+    /// Rejects spheres that are non-finite, unresolved, leave the domain or cut a wall (a
+    /// sphere in contact may overlap a wall or a wall box face by [`CONTACT_OVERLAP`] of its
+    /// radius: the DEM's Hertz overlap; the overlapping cap is wall for the fluid).
     pub fn validate_spheres(
         &self,
         layout: &Layout,
@@ -288,7 +294,7 @@ impl IbState {
                 if layout.periodic[a] {
                     continue;
                 }
-                if s.position[a] - s.radius < lo[a] {
+                if s.position[a] - s.radius * (1.0 - CONTACT_OVERLAP) < lo[a] {
                     return Err(FluidError::SphereLeavesDomain {
                         index: i,
                         centre: s.position.to_array(),
@@ -296,7 +302,7 @@ impl IbState {
                         face: BoxFace::of(a, false).name(),
                     });
                 }
-                if s.position[a] + s.radius > hi[a] {
+                if s.position[a] + s.radius * (1.0 - CONTACT_OVERLAP) > hi[a] {
                     return Err(FluidError::SphereLeavesDomain {
                         index: i,
                         centre: s.position.to_array(),
@@ -307,7 +313,7 @@ impl IbState {
             }
             if let Some(w) = walls {
                 let d = w.signed_distance(s.position);
-                if d < s.radius {
+                if d < s.radius * (1.0 - CONTACT_OVERLAP) {
                     return Err(FluidError::SphereOverlapsWall {
                         index: i,
                         centre: s.position.to_array(),

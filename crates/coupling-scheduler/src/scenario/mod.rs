@@ -53,6 +53,11 @@ pub struct Scenario {
     /// Console / summary output settings.
     #[serde(default)]
     pub output: OutputSpec,
+    /// The fluid and its coupling to the rods (fluid, grid, boundaries, coupling; DESIGN §5,
+    /// [`crate::setup`]); absent: a DEM-only run. The fluid fills the domain box; the walls
+    /// are static solids for both the fluid and the DEM.
+    #[serde(default)]
+    pub flow: Option<crate::setup::CoupledSpec>,
 }
 
 /// An axis-aligned box (m).
@@ -317,15 +322,15 @@ pub fn load(path: Option<&Path>) -> Result<Loaded, ScenarioError> {
 
 /// Parses and validates scenario text.
 pub fn parse(file: &str, text: &str) -> Result<Loaded, ScenarioError> {
-    let scenario: Scenario =
-        ron::Options::default()
-            .from_str(text)
-            .map_err(|e| ScenarioError::Parse {
-                file: file.to_string(),
-                line: e.span.start.line,
-                col: e.span.start.col,
-                message: e.code.to_string(),
-            })?;
+    let scenario: Scenario = ron::Options::default()
+        .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+        .from_str(text)
+        .map_err(|e| ScenarioError::Parse {
+            file: file.to_string(),
+            line: e.span.start.line,
+            col: e.span.start.col,
+            message: e.code.to_string(),
+        })?;
     let loaded = Loaded {
         scenario,
         file: file.to_string(),
