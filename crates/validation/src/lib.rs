@@ -26,7 +26,8 @@
 //! assert_checks(&[c]);
 //! // The suites `cargo xtask validate` runs, in report order.
 //! let names: Vec<_> = validation::suites().iter().map(|s| s.name).collect();
-//! assert_eq!(names.len(), 4);
+//! assert_eq!(names.len(), 5);
+//! assert!(names[4].starts_with("coupled"));
 //! assert!(names[0].starts_with("contact"));
 //! ```
 
