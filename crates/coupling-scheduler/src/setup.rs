@@ -228,6 +228,38 @@ impl CoupledSpec {
         bc
     }
 
+    /// The fluid solver of this section on the box `[lo, hi]` with `walls` as static solids
+    /// (no spheres yet).
+    pub fn fluid_solver(
+        &self,
+        lo: DVec3,
+        hi: DVec3,
+        walls: &geometry::Geometry,
+    ) -> Result<FluidSolver> {
+        self.validate()?;
+        let h = self.spacing(lo, hi);
+        let grid = Grid::fit(lo, hi, h).map_err(|e| invalid("grid", h, e.to_string()))?;
+        let numerics = Numerics {
+            cfl_target: self.coupling.cfl,
+            cfl_max: 1.0_f64.max(self.coupling.cfl),
+            ..Numerics::default()
+        };
+        let mut builder = FluidSolver::builder()
+            .grid(grid)
+            .fluid(FluidProperties::new(
+                self.fluid.density,
+                self.fluid.viscosity / self.fluid.density,
+            ))
+            .boundary_conditions(self.boundary_conditions())
+            .numerics(numerics);
+        if !walls.walls.is_empty() {
+            builder = builder.walls(walls.clone());
+        }
+        builder
+            .build()
+            .map_err(|e| invalid("fluid", "(see reason)", e.to_string()))
+    }
+
     /// Builds the coupled system: the fluid on the DEM's domain box with the DEM's walls as
     /// static solids, the spheres checked against the resolution limit and the walls.
     pub fn build(
@@ -238,7 +270,7 @@ impl CoupledSpec {
         self.validate()?;
         let (lo, hi) = (dem.config().domain_min, dem.config().domain_max);
         let h = self.spacing(lo, hi);
-        let grid = Grid::fit(lo, hi, h).map_err(|e| invalid("grid", h, e.to_string()))?;
+        Grid::fit(lo, hi, h).map_err(|e| invalid("grid", h, e.to_string()))?;
         let d_min = dem
             .spheres()
             .radius
@@ -257,26 +289,7 @@ impl CoupledSpec {
                 ),
             ));
         }
-        let bc = self.boundary_conditions();
-        let numerics = Numerics {
-            cfl_target: self.coupling.cfl,
-            cfl_max: 1.0_f64.max(self.coupling.cfl),
-            ..Numerics::default()
-        };
-        let mut builder = FluidSolver::builder()
-            .grid(grid)
-            .fluid(FluidProperties::new(
-                self.fluid.density,
-                self.fluid.viscosity / self.fluid.density,
-            ))
-            .boundary_conditions(bc)
-            .numerics(numerics);
-        if !walls.walls.is_empty() {
-            builder = builder.walls(walls.clone());
-        }
-        let solver = builder
-            .build()
-            .map_err(|e| invalid("fluid", "(see reason)", e.to_string()))?;
+        let solver = self.fluid_solver(lo, hi, walls)?;
         let config = CouplerConfig {
             scheme: self.coupling.scheme,
             fluid_step: self.coupling.fluid_step,

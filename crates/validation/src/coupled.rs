@@ -12,6 +12,9 @@
 //!   `Ω = γ̇/2` (3 %) and translation with the local fluid (≤ 0.03 γ̇a) at CI ≥ 50 τ_p; the strict
 //!   scheme diverges even at 0.1 τ_p (the explicit added-mass instability, measured), so it
 //!   cannot serve as the reference there.
+//! * D7 — the default scenario's flexible rod driven by a constant flow rate into the pore: it
+//!   comes to rest on the teeth, the walls' contact force balances the hydrodynamic force on the
+//!   rod (2 %), and the pressure drop is higher than without the rod.
 
 use coupling_scheduler::adapters::{DemSide, FluidIbSide};
 use coupling_scheduler::{Coupler, CouplerConfig, FluidStep, ResistanceModel, Scheme};
@@ -385,9 +388,156 @@ pub fn d2_shear() -> Vec<Check> {
     v
 }
 
+/// The result of one D7 run.
+#[derive(Debug, Clone, Copy)]
+pub struct ClogRun {
+    /// Sum of the contact forces on the rod's spheres at rest (N): the walls' reaction.
+    pub contact: DVec3,
+    /// Sum of the hydrodynamic forces on the rod's spheres at rest (N).
+    pub hydrodynamic: DVec3,
+    /// Largest sphere speed at the end over the mean flow speed.
+    pub speed_ratio: f64,
+    /// Intervals run.
+    pub intervals: u64,
+    /// Pressure drop inlet − outlet with the rod at rest on the teeth (Pa).
+    pub dp_clogged: f64,
+    /// Pressure drop of the same flow rate without the rod (Pa).
+    pub dp_free: f64,
+    /// Wall seconds.
+    pub seconds: f64,
+}
+
+/// Pressure difference between the centres of the first and last cell layers along x (Pa).
+fn pressure_drop(s: &FluidSolver) -> f64 {
+    let g = s.grid();
+    let (lo, hi, h) = (g.origin, g.max(), g.spacing);
+    let m = 0.5 * (lo + hi);
+    match (
+        s.pressure_at(DVec3::new(lo.x + 0.5 * h, m.y, m.z)),
+        s.pressure_at(DVec3::new(hi.x - 0.5 * h, m.y, m.z)),
+    ) {
+        (Ok(a), Ok(b)) => a - b,
+        _ => f64::NAN,
+    }
+}
+
+/// D7: the default scenario's rod and pore (`scenarios/default.ron`: 6 spheres, d_p = 3 µm,
+/// 8 µm throat, d_p/h = 6), started 6 µm closer to the teeth and driven by a constant flow rate
+/// of 4.5e-13 m³/s (a syringe pump; ≈ the default's pressure-driven rate), run until every
+/// sphere moves slower than 1e-3 of the mean flow speed for 10 intervals (at most
+/// `max_intervals`).
+pub fn d7_run(max_intervals: u64) -> Result<ClogRun, String> {
+    use coupling_scheduler::runner::Run;
+    use coupling_scheduler::scenario::{DEFAULT_SCENARIO, parse};
+    let t0 = std::time::Instant::now();
+    let q = 4.5e-13;
+    let text = DEFAULT_SCENARIO
+        .replacen(
+            "start: (4.0e-6, -6.0e-6, 10.0e-6)",
+            "start: (10.0e-6, -6.0e-6, 10.0e-6)",
+            1,
+        )
+        .replacen(
+            "x: PressureDrop(pressure: 10.0)",
+            &format!("x: FlowRate(flow_rate: {q:e})"),
+            1,
+        );
+    let run = Run::new(parse("D7 (default.ron edited)", &text).map_err(|e| e.to_string())?)
+        .map_err(|e| e.to_string())?;
+    let spec = run.loaded().scenario.flow.ok_or("no flow section")?;
+    let walls = run.inputs().config.walls.clone();
+    let (lo, hi) = (
+        run.inputs().config.domain_min,
+        run.inputs().config.domain_max,
+    );
+    let u_mean = q / ((hi.y - lo.y) * (hi.z - lo.z));
+    // The same flow without the rod, to a steady state.
+    let mut free = spec
+        .fluid_solver(lo, hi, &walls)
+        .map_err(|e| e.to_string())?;
+    let mut dp_free = f64::NAN;
+    for _ in 0..60 {
+        free.advance_adaptive(&[]).map_err(|e| e.to_string())?;
+        let dp = pressure_drop(&free);
+        let done = (dp - dp_free).abs() < 1e-4 * dp.abs();
+        dp_free = dp;
+        if done {
+            break;
+        }
+    }
+    let mut c = spec
+        .build(run.system().clone(), &walls)
+        .map_err(|e| e.to_string())?;
+    let mut still = 0;
+    let mut ratio = f64::INFINITY;
+    while c.steps() < max_intervals && still < 10 {
+        c.step().map_err(|e| e.to_string())?;
+        ratio = c
+            .spheres()
+            .iter()
+            .map(|s| s.velocity.length())
+            .fold(0.0, f64::max)
+            / u_mean;
+        still = if ratio < 1e-3 { still + 1 } else { 0 };
+    }
+    let sys = c.particles().system();
+    let contact: DVec3 = sys.contact_forces().iter().copied().sum();
+    let hydrodynamic: DVec3 = c.last_loads().iter().map(|l| l.load.force).sum();
+    Ok(ClogRun {
+        contact,
+        hydrodynamic,
+        speed_ratio: ratio,
+        intervals: c.steps(),
+        dp_clogged: pressure_drop(c.fluid().solver()),
+        dp_free,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// D7 rows (module docs): at rest on the teeth the walls' contact force balances the
+/// hydrodynamic force on the rod (2 %), and the pressure drop at the same flow rate is higher
+/// than without the rod.
+pub fn d7_clog() -> Vec<Check> {
+    let case =
+        "D7 rod held at a pore constriction (default.ron rod and pore, flow rate 4.5e-13 m3/s)";
+    match d7_run(400) {
+        Ok(r) => vec![
+            Check::new(
+                case,
+                "max sphere speed / mean flow speed at the end (at rest: <= 1e-3)",
+                1e-3,
+                r.speed_ratio,
+                Tolerance::AtMost,
+            ),
+            Check::new(
+                case,
+                "|sum of wall contact forces + sum of hydrodynamic forces| / |hydrodynamic| (force balance)",
+                0.02,
+                (r.contact + r.hydrodynamic).length() / r.hydrodynamic.length(),
+                Tolerance::AtMost,
+            ),
+            Check::new(
+                case,
+                "pressure drop with the rod at rest / without the rod (> 1: it clogs)",
+                1.0,
+                r.dp_clogged / r.dp_free,
+                Tolerance::AtLeast,
+            ),
+        ],
+        Err(e) => vec![Check::new(
+            case,
+            format!("run failed: {e}"),
+            0.02,
+            f64::NAN,
+            Tolerance::AtMost,
+        )],
+    }
+}
+
 /// Every coupled case.
 pub fn all() -> Vec<Check> {
     let mut v = d1_settling();
     v.extend(d2_shear());
+    v.extend(d7_clog());
     v
 }

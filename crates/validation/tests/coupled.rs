@@ -12,3 +12,8 @@ fn d1_settling() {
 fn d2_shear() {
     assert_checks(&cases::d2_shear());
 }
+
+#[test]
+fn d7_clog() {
+    assert_checks(&cases::d7_clog());
+}
