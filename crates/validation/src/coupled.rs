@@ -12,6 +12,8 @@
 //!   `Ω = γ̇/2` (3 %) and translation with the local fluid (≤ 0.03 γ̇a) at CI ≥ 50 τ_p; the strict
 //!   scheme diverges even at 0.1 τ_p (the explicit added-mass instability, measured), so it
 //!   cannot serve as the reference there.
+//! * D6 — a sphere held touching a plane wall in linear shear: force and torque against
+//!   O'Neill (1968), 5 %.
 //! * D7 — the default scenario's flexible rod driven by a constant flow rate into the pore: it
 //!   comes to rest on the teeth, the walls' contact force balances the hydrodynamic force on the
 //!   rod (2 %), and the pressure drop is higher than without the rod.
@@ -388,6 +390,86 @@ pub fn d2_shear() -> Vec<Check> {
     v
 }
 
+/// D6 loads of a sphere held touching the wall of a linear shear flow: `(F_x / (6πμa γ̇a),
+/// −T_z / (4πμa³γ̇))` (O'Neill 1968 gives 1.7005 and 0.9440 for an unbounded shear), for a
+/// sphere of radius `a_h` cells at the centre of the no-slip wall y = 0 of a box periodic in
+/// x and z over `l_a` radii, the top wall at `h_a` radii moving at γ̇ h; Stokes flow.
+pub fn d6_run(a_h: f64, l_a: f64, h_a: f64) -> Result<(f64, f64), String> {
+    let h = A / a_h;
+    let (nl, nh) = ((l_a * a_h).round() as usize, (h_a * a_h).round() as usize);
+    let (lx, ly) = (nl as f64 * h, nh as f64 * h);
+    let gamma = 100.0;
+    let bc = BoundaryConditions::walls().periodic(0).periodic(2).with(
+        BoxFace::YMax,
+        FaceBc::MovingWall {
+            velocity: DVec3::new(gamma * ly, 0.0, 0.0),
+        },
+    );
+    let mut s = FluidSolver::builder()
+        .grid(Grid::new(DVec3::ZERO, [nl, nh, nl], h).map_err(|e| e.to_string())?)
+        .fluid(FluidProperties::new(RHO_F, MU / RHO_F))
+        .boundary_conditions(bc)
+        .numerics(Numerics {
+            advection: false,
+            ..Numerics::default()
+        })
+        .build()
+        .map_err(|e| e.to_string())?;
+    s.set_velocity(|x| DVec3::new(gamma * x.y, 0.0, 0.0));
+    let sp = fluid_ib::SphereKinematics::at_rest(DVec3::new(0.5 * lx, A, 0.5 * lx), A);
+    let dt = 100.0 * ly * ly * RHO_F / MU;
+    let mut last = DVec3::NAN;
+    for _ in 0..60 {
+        s.advance(dt, &[sp]).map_err(|e| e.to_string())?;
+        let f = s.loads()[0].force;
+        if (f - last).length() < 1e-6 * f.length() {
+            break;
+        }
+        last = f;
+    }
+    let l = s.loads()[0];
+    let pi = std::f64::consts::PI;
+    Ok((
+        l.force.x / (6.0 * pi * MU * A * gamma * A),
+        -l.torque.z / (4.0 * pi * MU * A.powi(3) * gamma),
+    ))
+}
+
+/// D6 rows: a sphere (d/h = 8) held touching the wall of a linear shear flow in a box of 16
+/// radii (periodic in x, z; the top wall at 16a sliding at γ̇ · 16a): force and torque against
+/// O'Neill (1968), 5 % (REFERENCES.md D6). This is the resolved flow around a sphere in contact
+/// with a static wall — what a clogged rod is. Measured on the way to this box (a = 4h):
+/// F/F_O'Neill 0.916 / 0.968 / 0.982 at 8a / 12a / 16a boxes (the periodic images and the top
+/// wall cost the rest).
+pub fn d6_wall_shear() -> Vec<Check> {
+    let case = "D6 sphere touching a wall in linear shear (O'Neill 1968; d/h = 8, box 16a)";
+    match d6_run(4.0, 16.0, 16.0) {
+        Ok((f, t)) => vec![
+            Check::new(
+                case,
+                "F_x / (6 pi mu a gamma a)",
+                1.7005,
+                f,
+                Tolerance::Relative(0.05),
+            ),
+            Check::new(
+                case,
+                "T_z / (4 pi mu a^3 gamma), turning with the vorticity",
+                0.9440,
+                t,
+                Tolerance::Relative(0.05),
+            ),
+        ],
+        Err(e) => vec![Check::new(
+            case,
+            format!("run failed: {e}"),
+            1.7005,
+            f64::NAN,
+            Tolerance::Relative(0.05),
+        )],
+    }
+}
+
 /// The result of one D7 run.
 #[derive(Debug, Clone, Copy)]
 pub struct ClogRun {
@@ -538,6 +620,7 @@ pub fn d7_clog() -> Vec<Check> {
 pub fn all() -> Vec<Check> {
     let mut v = d1_settling();
     v.extend(d2_shear());
+    v.extend(d6_wall_shear());
     v.extend(d7_clog());
     v
 }

@@ -14,6 +14,11 @@ fn d2_shear() {
 }
 
 #[test]
+fn d6_wall_shear() {
+    assert_checks(&cases::d6_wall_shear());
+}
+
+#[test]
 fn d7_clog() {
     assert_checks(&cases::d7_clog());
 }
