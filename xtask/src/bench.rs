@@ -1,4 +1,4 @@
-//! `cargo xtask bench dem|fluid`: rodflow's benchmark cases side by side with the peer codes
+//! `cargo xtask bench dem|fluid|coupled`: rodflow's benchmark cases side by side with the peer codes
 //! (LIGGGHTS 3.8, icoFoam) when they are installed. Figures are rates measured in this run on
 //! this machine; ratios are only meaningful between numbers of one run.
 
@@ -264,12 +264,114 @@ fn fluid(root: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Figures of one coupled run of the default scenario.
+struct CoupledFigures {
+    intervals: u64,
+    wall: f64,
+    fluid: f64,
+    dem: f64,
+    coupler: f64,
+    cells: usize,
+    ci_over_tau: f64,
+    /// Seconds per step of the same fluid alone (no spheres) over the same number of steps.
+    fluid_alone: f64,
+}
+
+/// The default scenario (`scenarios/default.ron`) to `end` seconds on `threads` threads, then
+/// its fluid alone (the same grid, walls and boundary conditions, no spheres) over the same
+/// sequence of steps.
+fn coupled_once(threads: usize, end: f64) -> anyhow::Result<CoupledFigures> {
+    use coupling_scheduler::runner::Run;
+    use coupling_scheduler::scenario::{DEFAULT_SCENARIO, parse};
+    let text = DEFAULT_SCENARIO.replacen("end: 0.012", &format!("end: {end:e}"), 1);
+    bench_cases::fluid::in_pool(threads, || -> anyhow::Result<CoupledFigures> {
+        let run = Run::new(parse("default.ron (bench)", &text)?)?;
+        let spec = run.loaded().scenario.flow.expect("the default is coupled");
+        let walls = run.inputs().config.walls.clone();
+        let (lo, hi) = (
+            run.inputs().config.domain_min,
+            run.inputs().config.domain_max,
+        );
+        let mut c = spec.build(run.system().clone(), &walls)?;
+        let t0 = Instant::now();
+        let mut dts = Vec::new();
+        c.run_until(end, |_, r| {
+            dts.push(r.interval);
+            true
+        })?;
+        let wall = t0.elapsed().as_secs_f64();
+        let t = *c.totals();
+        let ci_over_tau = c.table().ci_over_tau;
+        let cells = c.fluid().solver().grid().n_cells();
+        let mut alone = spec.fluid_solver(lo, hi, &walls)?;
+        let t1 = Instant::now();
+        for &dt in &dts {
+            alone.advance(dt, &[])?;
+        }
+        Ok(CoupledFigures {
+            intervals: t.step,
+            wall,
+            fluid: t.fluid_seconds,
+            dem: t.dem_seconds,
+            coupler: t.coupler_seconds,
+            cells,
+            ci_over_tau,
+            fluid_alone: t1.elapsed().as_secs_f64() / t.step.max(1) as f64,
+        })
+    })?
+}
+
+/// `cargo xtask bench coupled`: the default coupled run (shortened to 3 ms), 1 and 2 threads,
+/// with the wall time per interval split into fluid, DEM and coupler, and the fluid's
+/// cell-steps/s inside the coupled loop over the same fluid alone.
+fn coupled() -> anyhow::Result<()> {
+    let end = 3e-3;
+    println!("coupled bench: scenarios/default.ron to t = {end} s (rod in the pore channel)");
+    let mut one = None;
+    for threads in [1usize, 2] {
+        let f = coupled_once(threads, end)?;
+        let n = f.intervals as f64;
+        let per = |x: f64| 1e3 * x / n;
+        let inside = f.cells as f64 * n / f.fluid;
+        let alone = f.cells as f64 / f.fluid_alone;
+        println!(
+            "  {threads} thread(s): {} intervals, {:.1} ms/interval = fluid {:.1} + DEM {:.1} + coupler {:.2} (+ other {:.2}); CI/tau_p {:.0}",
+            f.intervals,
+            per(f.wall),
+            per(f.fluid),
+            per(f.dem),
+            per(f.coupler),
+            per(f.wall - f.fluid - f.dem - f.coupler),
+            f.ci_over_tau
+        );
+        println!(
+            "    fluid: {:.3e} cell-steps/s in the coupled loop, {:.3e} alone ({} cells): ratio {:.2} (target >= 0.8)",
+            inside,
+            alone,
+            f.cells,
+            inside / alone
+        );
+        if threads == 1 {
+            one = Some(f.wall / n);
+        } else if let Some(w1) = one {
+            println!(
+                "  2-thread speed-up of the coupled interval: {:.2}x",
+                w1 / (f.wall / n)
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Runs the named benchmark group.
 pub fn bench(root: &Path, what: &str) -> anyhow::Result<()> {
     match what {
         "dem" => dem(root),
         "fluid" => fluid(root),
-        "all" => dem(root).and_then(|()| fluid(root)),
-        other => anyhow::bail!("unknown bench `{other}` (known: dem, fluid, all)"),
+        "coupled" => coupled(),
+        "all" => dem(root)
+            .and_then(|()| fluid(root))
+            .and_then(|()| coupled()),
+        other => anyhow::bail!("unknown bench `{other}` (known: dem, fluid, coupled, all)"),
     }
 }
