@@ -13,6 +13,11 @@
 //!
 //! The coupler reaches into neither solver: spheres are addressed by id.
 //!
+//! The crate also owns runs: the scenario schema ([`scenario`]: RON, every error with its field
+//! path and line:column), the coupled sections and their builder ([`setup`]) and the runner
+//! ([`runner`]: DEM-only or coupled, a callback per sample, the summary), so a program can load
+//! and run a scenario without the command line.
+//!
 //! ```
 //! use coupling_scheduler::mock::{PointParticles, StokesFluid};
 //! use coupling_scheduler::{Coupler, CouplerConfig, FluidStep, ResistanceModel, Scheme, SphereState};
