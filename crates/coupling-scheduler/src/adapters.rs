@@ -15,6 +15,17 @@ pub struct FluidIbSide {
     walls: Option<geometry::Geometry>,
     kin: Vec<SphereKinematics>,
     loads: Vec<Load>,
+    hold: Option<FlowRateHold>,
+}
+
+/// A flow rate held through a periodic axis by adjusting the driving body force after every
+/// step (a syringe pump in a periodic channel).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlowRateHold {
+    /// The periodic axis.
+    pub axis: usize,
+    /// Target volumetric flow rate (m³/s).
+    pub flow_rate: f64,
 }
 
 impl FluidIbSide {
@@ -26,7 +37,47 @@ impl FluidIbSide {
             walls,
             kin: Vec::new(),
             loads: Vec::new(),
+            hold: None,
         }
+    }
+
+    /// Holds the flow rate through the periodic `axis` at `flow_rate` (m³/s): after every step
+    /// the driving body acceleration along the axis is scaled by `√(Q_target/Q)` (clamped to
+    /// [0.5, 2]), which converges geometrically for the linear (Stokes) response and follows a
+    /// changing resistance (a clogging rod). The initial drive is the fully developed duct (or
+    /// slot) flow's for the box cross-section (White eq 3-48).
+    pub fn hold_flow_rate(&mut self, axis: usize, flow_rate: f64) -> Result<(), SideError> {
+        let bc = *self.solver.boundary_conditions();
+        if axis > 2 || !bc.periodic_axes()[axis] || !(flow_rate.is_finite() && flow_rate > 0.0) {
+            return Err(SideError::Other(format!(
+                "a held flow rate needs a periodic axis and a finite flow rate > 0 (axis {axis}, {flow_rate:e} m3/s)"
+            )));
+        }
+        let l = self.solver.grid().lengths();
+        let (t1, t2) = ((axis + 1) % 3, (axis + 2) % 3);
+        let mu = self.solver.fluid().dynamic_viscosity();
+        let per = bc.periodic_axes();
+        // Q per unit pressure gradient of the cross-section.
+        let q1 = match (per[t1], per[t2]) {
+            (false, false) => fluid_ib::duct_flow_rate(0.5 * l[t1], 0.5 * l[t2], 1.0, mu),
+            (true, false) => l[t1] * l[t2].powi(3) / (12.0 * mu),
+            (false, true) => l[t2] * l[t1].powi(3) / (12.0 * mu),
+            (true, true) => {
+                return Err(SideError::Other(
+                    "a held flow rate needs walls across the flow".into(),
+                ));
+            }
+        };
+        let mut g = self.solver.fluid().body_acceleration;
+        g[axis] = flow_rate / q1 / self.solver.fluid().density;
+        self.solver.set_body_acceleration(g)?;
+        self.hold = Some(FlowRateHold { axis, flow_rate });
+        Ok(())
+    }
+
+    /// The held flow rate, if any.
+    pub fn flow_rate_hold(&self) -> Option<FlowRateHold> {
+        self.hold
     }
 
     /// The solver.
@@ -71,6 +122,19 @@ impl FluidSide for FluidIbSide {
         self.kin.clear();
         self.kin.extend(spheres.iter().map(kinematics));
         self.solver.advance(dt, &self.kin)?;
+        if let Some(h) = self.hold {
+            let g = self.solver.grid();
+            let mid = 0.5 * (g.origin[h.axis] + g.max()[h.axis]);
+            let q = self.solver.flow_rate(h.axis, mid)?;
+            let factor = if q > 0.0 {
+                (h.flow_rate / q).sqrt().clamp(0.5, 2.0)
+            } else {
+                2.0
+            };
+            let mut acc = self.solver.fluid().body_acceleration;
+            acc[h.axis] *= factor;
+            self.solver.set_body_acceleration(acc)?;
+        }
         self.loads.clear();
         self.loads.extend(self.solver.loads().iter().map(|l| Load {
             force: l.force,

@@ -56,6 +56,13 @@ pub enum AxisBc {
         /// Flow rate (m³/s), > 0.
         flow_rate: f64,
     },
+    /// Periodic, with the flow rate (m³/s) through the axis held by adjusting the driving
+    /// body force every step (a syringe pump in a periodic channel;
+    /// [`crate::adapters::FluidIbSide::hold_flow_rate`]).
+    PeriodicFlowRate {
+        /// Flow rate (m³/s), > 0.
+        flow_rate: f64,
+    },
     /// Walls sliding in their plane: the low face at `−velocity/2`, the high one at
     /// `+velocity/2` (plane Couette flow).
     Shear {
@@ -156,7 +163,7 @@ impl CoupledSpec {
                         "must be finite",
                     ));
                 }
-                AxisBc::FlowRate { flow_rate } => {
+                AxisBc::FlowRate { flow_rate } | AxisBc::PeriodicFlowRate { flow_rate } => {
                     positive(&format!("{name}.flow_rate"), flow_rate)?
                 }
                 AxisBc::Shear { velocity } if !DVec3::from_array(velocity).is_finite() => {
@@ -207,7 +214,7 @@ impl CoupledSpec {
             let (lo, hi) = (BoxFace::of(axis, false), BoxFace::of(axis, true));
             bc = match a {
                 AxisBc::Walls => bc,
-                AxisBc::Periodic => bc.periodic(axis),
+                AxisBc::Periodic | AxisBc::PeriodicFlowRate { .. } => bc.periodic(axis),
                 AxisBc::PressureDrop { pressure } => bc
                     .with(lo, FaceBc::Pressure { pressure })
                     .with(hi, FaceBc::Pressure { pressure: 0.0 }),
@@ -294,10 +301,28 @@ impl CoupledSpec {
             scheme: self.coupling.scheme,
             fluid_step: self.coupling.fluid_step,
         };
-        Coupler::new(
-            FluidIbSide::new(solver, Some(walls.clone())),
-            DemSide::new(dem),
-            config,
-        )
+        let mut fluid = FluidIbSide::new(solver, Some(walls.clone()));
+        for (axis, (name, a)) in [
+            ("boundaries.x", self.boundaries.x),
+            ("boundaries.y", self.boundaries.y),
+            ("boundaries.z", self.boundaries.z),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            if let AxisBc::PeriodicFlowRate { flow_rate } = a {
+                fluid.hold_flow_rate(axis, flow_rate).map_err(|e| {
+                    invalid(
+                        &format!("{name}.flow_rate"),
+                        flow_rate,
+                        match e {
+                            crate::interface::SideError::Other(m) => m,
+                            other => format!("{other:?}"),
+                        },
+                    )
+                })?;
+            }
+        }
+        Coupler::new(fluid, DemSide::new(dem), config)
     }
 }

@@ -627,6 +627,21 @@ impl FluidSolver {
         &self.fluid
     }
 
+    /// Sets the body-force acceleration g (m/s²) from the next step on (a driving pressure
+    /// gradient `−∇p = ρ g` in a periodic channel, adjusted by a flow-rate controller); must be
+    /// finite.
+    pub fn set_body_acceleration(&mut self, g: DVec3) -> Result<()> {
+        if !g.is_finite() {
+            return Err(FluidError::InvalidParameter {
+                field: "fluid.body_acceleration",
+                value: format!("{g:?}"),
+                reason: "must be finite",
+            });
+        }
+        self.fluid.body_acceleration = g;
+        Ok(())
+    }
+
     /// Numerical settings.
     pub fn numerics(&self) -> &Numerics {
         &self.num
