@@ -272,23 +272,24 @@ impl ParticleSide for DemSide {
         self.torque.resize(n, DVec3::ZERO);
         self.cv.resize(n, 0.0);
         self.cw.resize(n, 0.0);
-        let ids: Vec<u64> = self.sys.spheres().id.clone();
+        let ids = &self.sys.spheres().id;
         let mut any_drag = false;
         // Loads are in ascending id order; storage slot k holds id ids[k].
-        let mut by_id: Vec<usize> = (0..n).collect();
-        if !ids.iter().all(|&id| (id as usize) < n) {
-            let mut sorted = ids.clone();
+        let dense = ids.iter().all(|&id| (id as usize) < n);
+        let mut sorted = Vec::new();
+        if !dense {
+            sorted = ids.clone();
             sorted.sort_unstable();
-            for (k, id) in ids.iter().enumerate() {
-                by_id[k] = sorted.binary_search(id).expect("id present");
-            }
-        } else {
-            for (k, &id) in ids.iter().enumerate() {
-                by_id[k] = id as usize;
-            }
         }
+        let rank = |id: u64| {
+            if dense {
+                id as usize
+            } else {
+                sorted.binary_search(&id).expect("id present")
+            }
+        };
         for k in 0..n {
-            let l = &loads[by_id[k]];
+            let l = &loads[rank(ids[k])];
             let (cv, cw) = (l.resistance.translational, l.resistance.rotational);
             any_drag |= cv != 0.0 || cw != 0.0;
             // F(v) = F_n − C (v − v_n) = (F_n + C v_n) − C v.

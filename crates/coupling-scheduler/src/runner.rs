@@ -613,15 +613,8 @@ impl Run {
         let (fluid, parts) = c.into_parts();
         let solver = fluid.solver();
         let g = solver.grid();
-        let (lo, hi) = (g.origin, g.max());
-        let h = g.spacing;
-        let mid = 0.5 * (lo + hi);
-        let p_in = solver.pressure_at(DVec3::new(lo.x + 0.5 * h, mid.y, mid.z));
-        let p_out = solver.pressure_at(DVec3::new(hi.x - 0.5 * h, mid.y, mid.z));
-        let pressure_drop = match (p_in, p_out) {
-            (Ok(a), Ok(b)) => a - b,
-            _ => f64::NAN,
-        };
+        let mid = 0.5 * (g.origin + g.max());
+        let pressure_drop = crate::setup::pressure_drop_x(solver);
         let flow_rate = solver.flow_rate(0, mid.x).unwrap_or(f64::NAN);
         self.system = parts.system().clone();
         let sys = &self.system;

@@ -122,6 +122,22 @@ pub struct CoupledSpec {
     pub coupling: CouplingSpec,
 }
 
+/// Pressure difference between the centres of the first and last cell layers along x, on
+/// the box's centre line (Pa): the pressure drop along a channel; NaN where that line lies in
+/// a wall.
+pub fn pressure_drop_x(s: &FluidSolver) -> f64 {
+    let g = s.grid();
+    let (lo, hi, h) = (g.origin, g.max(), g.spacing);
+    let m = 0.5 * (lo + hi);
+    match (
+        s.pressure_at(DVec3::new(lo.x + 0.5 * h, m.y, m.z)),
+        s.pressure_at(DVec3::new(hi.x - 0.5 * h, m.y, m.z)),
+    ) {
+        (Ok(a), Ok(b)) => a - b,
+        _ => f64::NAN,
+    }
+}
+
 fn invalid(field: &str, value: impl ToString, reason: impl Into<String>) -> CouplingError {
     CouplingError::InvalidParameter {
         field: field.to_string(),

@@ -35,6 +35,15 @@ fn closed_form(u: DVec3, g: DVec3, t: f64) -> (DVec3, DVec3) {
     (x, v)
 }
 
+/// The closed form at time `t` and the sphere's relative errors against it:
+/// `(x, v, |Δx|/|x|, |Δv|/|v|)`.
+fn errors(s: &SphereState, u: DVec3, g: DVec3, t: f64) -> (DVec3, DVec3, f64, f64) {
+    let (x, v) = closed_form(u, g, t);
+    let ex = (s.position - x).length() / x.length();
+    let ev = (s.velocity - v).length() / v.length();
+    (x, v, ex, ev)
+}
+
 fn large() -> CouplerConfig {
     CouplerConfig {
         scheme: Scheme::LargeInterval {
@@ -73,10 +82,8 @@ fn large_interval_is_exact_for_a_stokes_fluid() {
         for _ in 0..5 {
             c.step().unwrap();
             let t = c.time();
-            let (x, v) = closed_form(u, g, t);
             let s = c.spheres()[0];
-            let ev = (s.velocity - v).length() / v.length();
-            let ex = (s.position - x).length() / x.length();
+            let (x, v, ex, ev) = errors(&s, u, g, t);
             assert!(
                 ev < 1e-12 && ex < 1e-12,
                 "CI = {ci_tau} tau_p, t = {t:e}: v reference {v}, measured {}, rel err {ev:e}; \
@@ -113,10 +120,8 @@ fn dem_substeps_follow_the_closed_form() {
         c.step().unwrap();
     }
     let t = c.time();
-    let (x, v) = closed_form(u, g, t);
     let s = c.spheres()[0];
-    let ev = (s.velocity - v).length() / v.length();
-    let ex = (s.position - x).length() / x.length();
+    let (x, v, ex, ev) = errors(&s, u, g, t);
     let tol_x = 10.0 * (dt_dem / tau()).powi(2) + 1e-12;
     assert!(
         ev < 1e-10,

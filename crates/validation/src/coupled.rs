@@ -19,6 +19,7 @@
 //!   rod (2 %), and the pressure drop is higher than without the rod.
 
 use coupling_scheduler::adapters::{DemSide, FluidIbSide};
+use coupling_scheduler::setup::pressure_drop_x;
 use coupling_scheduler::{Coupler, CouplerConfig, FluidStep, ResistanceModel, Scheme};
 use dem_bonds::{DemConfig, DemSystem, FreeSphereSpec, RodMaterial};
 use fluid_ib::{BoundaryConditions, BoxFace, FaceBc, FluidProperties, FluidSolver, Grid, Numerics};
@@ -489,20 +490,6 @@ pub struct ClogRun {
     pub seconds: f64,
 }
 
-/// Pressure difference between the centres of the first and last cell layers along x (Pa).
-fn pressure_drop(s: &FluidSolver) -> f64 {
-    let g = s.grid();
-    let (lo, hi, h) = (g.origin, g.max(), g.spacing);
-    let m = 0.5 * (lo + hi);
-    match (
-        s.pressure_at(DVec3::new(lo.x + 0.5 * h, m.y, m.z)),
-        s.pressure_at(DVec3::new(hi.x - 0.5 * h, m.y, m.z)),
-    ) {
-        (Ok(a), Ok(b)) => a - b,
-        _ => f64::NAN,
-    }
-}
-
 /// D7: the default scenario's rod and pore (`scenarios/default.ron`: 6 spheres, d_p = 3 µm,
 /// 8 µm throat, d_p/h = 6), started 6 µm closer to the teeth and driven by a constant flow rate
 /// of 4.5e-13 m³/s (a syringe pump; ≈ the default's pressure-driven rate), run until every
@@ -540,7 +527,7 @@ pub fn d7_run(max_intervals: u64) -> Result<ClogRun, String> {
     let mut dp_free = f64::NAN;
     for _ in 0..60 {
         free.advance_adaptive(&[]).map_err(|e| e.to_string())?;
-        let dp = pressure_drop(&free);
+        let dp = pressure_drop_x(&free);
         let done = (dp - dp_free).abs() < 1e-4 * dp.abs();
         dp_free = dp;
         if done {
@@ -570,7 +557,7 @@ pub fn d7_run(max_intervals: u64) -> Result<ClogRun, String> {
         hydrodynamic,
         speed_ratio: ratio,
         intervals: c.steps(),
-        dp_clogged: pressure_drop(c.fluid().solver()),
+        dp_clogged: pressure_drop_x(c.fluid().solver()),
         dp_free,
         seconds: t0.elapsed().as_secs_f64(),
     })
