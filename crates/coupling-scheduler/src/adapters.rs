@@ -4,9 +4,12 @@
 
 use dem_bonds::DemSystem;
 use fluid_ib::{BoxFace, FluidSolver, SphereKinematics};
-use glam::DVec3;
+use glam::{DMat3, DVec3};
 
-use crate::interface::{FluidSide, LinearisedLoad, Load, ParticleSide, SideError, SphereState};
+use crate::interface::{
+    FluidSide, LinearisedLoad, Load, ParticleSide, SideError, SphereState, sdf_normal,
+};
+use crate::lubrication::WallGap;
 
 /// The fluid side: a `fluid_ib::FluidSolver` and (optionally) the static walls it was built
 /// with, for the wall distance of the resistance model.
@@ -190,6 +193,39 @@ impl FluidSide for FluidIbSide {
     fn add_momentum(&mut self, force: DVec3) {
         self.solver.add_momentum(force);
     }
+
+    fn grid_spacing(&self) -> f64 {
+        self.solver.grid().spacing
+    }
+
+    /// Each no-slip or moving box face and each wall of the geometry on its own (the nearest
+    /// point of each), normals exact for the faces and by central differences of the wall's
+    /// signed distance otherwise.
+    fn wall_gaps(&self, x: DVec3, a: f64, range: f64, out: &mut Vec<WallGap>) {
+        out.clear();
+        let g = self.solver.grid();
+        let (lo, hi) = (g.origin, g.max());
+        let bc = self.solver.boundary_conditions();
+        for axis in 0..3 {
+            for (upper, d) in [(false, x[axis] - lo[axis]), (true, hi[axis] - x[axis])] {
+                if bc.get(BoxFace::of(axis, upper)).is_wall() && d - a <= range {
+                    let mut normal = DVec3::ZERO;
+                    normal[axis] = if upper { -1.0 } else { 1.0 };
+                    out.push(WallGap { gap: d - a, normal });
+                }
+            }
+        }
+        if let Some(geo) = &self.walls {
+            for w in &geo.walls {
+                let d = w.shape.signed_distance(x);
+                if d.is_finite() && d - a <= range {
+                    if let Some(normal) = sdf_normal(|p| w.shape.signed_distance(p), x, a) {
+                        out.push(WallGap { gap: d - a, normal });
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// The particle side: a `dem_bonds::DemSystem`. Loads are mapped by sphere id (the DEM
@@ -201,6 +237,7 @@ pub struct DemSide {
     torque: Vec<DVec3>,
     cv: Vec<f64>,
     cw: Vec<f64>,
+    lub: Vec<DMat3>,
 }
 
 impl DemSide {
@@ -212,6 +249,7 @@ impl DemSide {
             torque: Vec::new(),
             cv: Vec::new(),
             cw: Vec::new(),
+            lub: Vec::new(),
         }
     }
 
@@ -272,6 +310,8 @@ impl ParticleSide for DemSide {
         self.torque.resize(n, DVec3::ZERO);
         self.cv.resize(n, 0.0);
         self.cw.resize(n, 0.0);
+        self.lub.resize(n, DMat3::ZERO);
+        let mut any_tensor = false;
         let ids = &self.sys.spheres().id;
         let mut any_drag = false;
         // Loads are in ascending id order; storage slot k holds id ids[k].
@@ -292,14 +332,19 @@ impl ParticleSide for DemSide {
             let l = &loads[rank(ids[k])];
             let (cv, cw) = (l.resistance.translational, l.resistance.rotational);
             any_drag |= cv != 0.0 || cw != 0.0;
-            // F(v) = F_n − C (v − v_n) = (F_n + C v_n) − C v.
-            self.force[k] = l.load.force + cv * l.velocity;
+            // F(v) = F_n − (C + K) (v − v_n) = (F_n + (C + K) v_n) − (C + K) v.
+            self.force[k] = l.load.force + cv * l.velocity + l.lubrication * l.velocity;
             self.torque[k] = l.load.torque + cw * l.omega;
             self.cv[k] = cv;
             self.cw[k] = cw;
+            self.lub[k] = l.lubrication;
+            any_tensor |= l.lubrication != DMat3::ZERO;
         }
         self.sys.set_external_loads(&self.force, &self.torque)?;
-        if any_drag || !self.sys.external_drag().is_empty() {
+        if any_tensor {
+            self.sys
+                .set_external_drag_tensor(&self.cv, &self.lub, &self.cw)?;
+        } else if any_drag || !self.sys.external_drag().is_empty() {
             self.sys.set_external_drag(&self.cv, &self.cw)?;
         }
         Ok(())
@@ -320,5 +365,16 @@ impl ParticleSide for DemSide {
 
     fn time(&self) -> f64 {
         self.sys.time()
+    }
+
+    fn bonded_pairs(&self, out: &mut Vec<[u64; 2]>) {
+        out.clear();
+        out.extend(
+            self.sys
+                .bonds()
+                .iter()
+                .filter(|b| !b.broken)
+                .map(|b| [b.a, b.b]),
+        );
     }
 }

@@ -9,8 +9,11 @@
 //!    loads `F_n`, `T_n` (eq 4);
 //! 3. add the buoyancy correction `−ρ_f V_p g` (the fluid's loads include the enclosed fluid's
 //!    body force, Uhlmann 2005 eq 17, and the particle side applies `m_p g`);
-//! 4. hand each sphere `F(v) = F_n − C (v − v_n)`, `T(ω) = T_n − C_ω (ω − ω_n)` with `C = 0`
-//!    (strict) or the sphere's self-resistance (large interval), and advance the DEM `n` steps.
+//! 4. add the normal lubrication correction for gaps the grid misses ([`crate::lubrication`]),
+//!    linearised as `F_lub − K (v − v_n)`;
+//! 5. hand each sphere `F(v) = F_n − (C + K)(v − v_n)`, `T(ω) = T_n − C_ω (ω − ω_n)` with
+//!    `C = 0` (strict) or the sphere's self-resistance (large interval), and advance the DEM
+//!    `n` steps.
 
 use std::time::Instant;
 
@@ -21,6 +24,7 @@ use crate::error::{CouplingError, Result};
 use crate::interface::{
     FluidSide, LinearisedLoad, Load, ParticleSide, Resistance, SideError, SphereState,
 };
+use crate::lubrication::{Lubrication, LubricationLoad, WallGap, normal_tensor};
 use crate::resistance::brenner_normal_factor;
 use crate::schedule::{Limit, TimeStepTable, coupling_limits};
 
@@ -89,6 +93,14 @@ pub struct CouplerConfig {
     pub scheme: Scheme,
     /// The interval rule.
     pub fluid_step: FluidStep,
+    /// Normal lubrication correction for gaps the grid does not resolve (default on;
+    /// `None`: off). Applied in both schemes, linearised and implicit in the DEM kicks.
+    #[serde(default = "default_lubrication")]
+    pub lubrication: Option<Lubrication>,
+}
+
+fn default_lubrication() -> Option<Lubrication> {
+    Some(Lubrication::default())
 }
 
 /// What one coupling step did.
@@ -127,6 +139,11 @@ pub struct Coupler<F: FluidSide, P: ParticleSide> {
     /// Impulse of the linearised loads on each sphere in the last step (N s), to be handed
     /// back to the fluid in the next one.
     returned: Vec<DVec3>,
+    /// Lubrication loads of the last step (ascending id).
+    lubrication: Vec<LubricationLoad>,
+    /// Bonded pairs (sorted), excluded from the pair lubrication.
+    bonded: Vec<[u64; 2]>,
+    walls: Vec<WallGap>,
     substeps: u64,
     steps: u64,
     table: TimeStepTable,
@@ -171,6 +188,9 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
                 ));
             }
         }
+        if let Some(l) = &config.lubrication {
+            l.validate().map_err(|(f, v, r)| bad(f, v.to_string(), r))?;
+        }
         let dt_dem = particles.dt();
         if !(dt_dem > 0.0 && dt_dem.is_finite()) {
             return Err(bad(
@@ -194,6 +214,9 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
             loads: Vec::new(),
             resistance: Vec::new(),
             returned: Vec::new(),
+            lubrication: Vec::new(),
+            bonded: Vec::new(),
+            walls: Vec::new(),
             substeps: 0,
             steps: 0,
             table: empty_table(),
@@ -419,9 +442,12 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
         })
     }
 
-    /// Self-resistances for the large-interval scheme (zero for the strict one).
+    /// Self-resistances for the large-interval scheme (zero for the strict one). The
+    /// wall-corrected model takes Brenner's factor at the gap the grid resolves,
+    /// `√(δ² + δ_g²)` ([`crate::lubrication`]; the part below it is the lubrication's).
     fn resistances(&mut self) {
         let mu = self.fluid.viscosity();
+        let dg = self.config.lubrication.unwrap_or_default().grid_gap * self.fluid.grid_spacing();
         self.resistance.clear();
         match self.config.scheme {
             Scheme::Strict { .. } => self
@@ -433,7 +459,8 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
                     if let ResistanceModel::WallCorrected { min_gap } = resistance {
                         let d = self.fluid.wall_distance(s.position);
                         if d.is_finite() {
-                            let gap = ((d - s.radius) / s.radius).max(min_gap);
+                            let d = (d - s.radius).max(0.0);
+                            let gap = ((d * d + dg * dg).sqrt() / s.radius).max(min_gap);
                             r.translational *= brenner_normal_factor(1.0 + gap);
                         }
                     }
@@ -441,6 +468,96 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
                 }
             }
         }
+    }
+
+    /// The lubrication loads of every sphere at the start of the interval
+    /// ([`crate::lubrication`]): walls within range of each sphere, and sphere pairs (not
+    /// bonded) found by binning the centres in cubes of `2 a_max + range`.
+    fn lubrication_loads(&mut self) {
+        self.lubrication.clear();
+        self.lubrication
+            .resize(self.spheres.len(), LubricationLoad::default());
+        let (Some(lub), h) = (self.config.lubrication, self.fluid.grid_spacing()) else {
+            return;
+        };
+        if h.is_nan() || h <= 0.0 {
+            return;
+        }
+        let mu = self.fluid.viscosity();
+        let range = lub.range(h);
+        for (s, out) in self.spheres.iter().zip(self.lubrication.iter_mut()) {
+            self.fluid
+                .wall_gaps(s.position, s.radius, range, &mut self.walls);
+            for w in &self.walls {
+                let c = lub.wall(mu, s.radius, w.gap, h);
+                if c > 0.0 {
+                    out.force -= c * s.velocity.dot(w.normal) * w.normal;
+                    out.tensor += normal_tensor(c, w.normal);
+                    out.partners += 1;
+                }
+            }
+        }
+        if self.spheres.len() < 2 {
+            return;
+        }
+        self.particles.bonded_pairs(&mut self.bonded);
+        self.bonded.sort_unstable();
+        let a_max = self.spheres.iter().map(|s| s.radius).fold(0.0, f64::max);
+        let cell = 2.0 * a_max + range;
+        let key = |x: DVec3| {
+            let k = (x / cell).floor();
+            (k.x as i64, k.y as i64, k.z as i64)
+        };
+        let mut bins: std::collections::HashMap<(i64, i64, i64), Vec<usize>> =
+            std::collections::HashMap::new();
+        for (i, s) in self.spheres.iter().enumerate() {
+            bins.entry(key(s.position)).or_default().push(i);
+        }
+        for (i, si) in self.spheres.iter().enumerate() {
+            let (kx, ky, kz) = key(si.position);
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        let Some(list) = bins.get(&(kx + dx, ky + dy, kz + dz)) else {
+                            continue;
+                        };
+                        for &j in list.iter().filter(|&&j| j > i) {
+                            let sj = &self.spheres[j];
+                            let r = sj.position - si.position;
+                            let dist = r.length();
+                            let gap = dist - si.radius - sj.radius;
+                            if !(gap <= range && dist > 0.0) {
+                                continue;
+                            }
+                            let pair = [si.id.min(sj.id), si.id.max(sj.id)];
+                            if self.bonded.binary_search(&pair).is_ok() {
+                                continue;
+                            }
+                            let c = lub.pair(mu, si.radius, sj.radius, gap, h);
+                            if c <= 0.0 {
+                                continue;
+                            }
+                            let n = r / dist;
+                            let f = -c * (si.velocity - sj.velocity).dot(n) * n;
+                            let (mi, mj) = (si.mass, sj.mass);
+                            let li = &mut self.lubrication[i];
+                            li.force += f;
+                            li.tensor += normal_tensor(c * (1.0 + mi / mj), n);
+                            li.partners += 1;
+                            let lj = &mut self.lubrication[j];
+                            lj.force -= f;
+                            lj.tensor += normal_tensor(c * (1.0 + mj / mi), n);
+                            lj.partners += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The lubrication loads handed to the particle side in the last step (ascending id).
+    pub fn last_lubrication(&self) -> &[LubricationLoad] {
+        &self.lubrication
     }
 
     /// One coupling step (module docs). On a fluid error both sides are unchanged; on a
@@ -466,6 +583,7 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
             .map_err(|e| side_error(e, "fluid", step, time))?;
         let t2 = Instant::now();
         self.resistances();
+        self.lubrication_loads();
         let g = self.particles.gravity();
         let rho = self.fluid.density();
         let fl = self.fluid.loads();
@@ -479,7 +597,13 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
         }
         self.loads.clear();
         let mut held = DVec3::ZERO;
-        for ((s, l), r) in self.spheres.iter().zip(fl).zip(&self.resistance) {
+        for (((s, l), r), lub) in self
+            .spheres
+            .iter()
+            .zip(fl)
+            .zip(&self.resistance)
+            .zip(&self.lubrication)
+        {
             if !(l.force.is_finite() && l.torque.is_finite()) {
                 return Err(CouplingError::NonFiniteLoad {
                     sphere: s.id,
@@ -488,7 +612,7 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
                 });
             }
             let load = Load {
-                force: l.force - rho * s.volume() * g,
+                force: l.force - rho * s.volume() * g + lub.force,
                 torque: l.torque,
             };
             held += l.force * ci;
@@ -497,6 +621,7 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
                 velocity: s.velocity,
                 omega: s.omega,
                 resistance: *r,
+                lubrication: lub.tensor,
             });
         }
         self.particles

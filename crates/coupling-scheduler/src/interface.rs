@@ -3,7 +3,9 @@
 //! particle side lists its spheres in ascending id order and takes the loads in that order,
 //! however it stores them.
 
-use glam::DVec3;
+use glam::{DMat3, DVec3};
+
+use crate::lubrication::WallGap;
 
 /// One sphere as the coupler sees it (the particle side's output, the fluid side's input).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,9 +68,10 @@ impl Resistance {
 }
 
 /// The load a particle side applies over one coupling interval, linearised in the sphere's
-/// own velocity (DESIGN §1): `F(v) = force − c_v (v − velocity)`, `T(ω) = torque − c_ω (ω −
-/// omega)`. With a zero resistance it is the held load of the strict scheme.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// own velocity (DESIGN §1): `F(v) = force − (c_v I + K) (v − velocity)`, `T(ω) = torque −
+/// c_ω (ω − omega)`, `K` the lubrication corrections' `Σ c n nᵀ` ([`crate::lubrication`]).
+/// With zero resistances it is the held load of the strict scheme.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinearisedLoad {
     /// Load at the linearisation point (N, N m), buoyancy correction included.
     pub load: Load,
@@ -78,12 +81,29 @@ pub struct LinearisedLoad {
     pub omega: DVec3,
     /// Resistance of the linearisation (zero: held load).
     pub resistance: Resistance,
+    /// Anisotropic translational resistance `K` (symmetric, kg/s): the normal lubrication
+    /// corrections; zero away from walls and other spheres.
+    pub lubrication: DMat3,
+}
+
+impl Default for LinearisedLoad {
+    /// Zero load and zero resistances (glam's `DMat3::default()` is the identity, not zero).
+    fn default() -> Self {
+        Self {
+            load: Load::default(),
+            velocity: DVec3::ZERO,
+            omega: DVec3::ZERO,
+            resistance: Resistance::default(),
+            lubrication: DMat3::ZERO,
+        }
+    }
 }
 
 impl LinearisedLoad {
     /// Force at velocity `v`.
     pub fn force_at(&self, v: DVec3) -> DVec3 {
-        self.load.force - self.resistance.translational * (v - self.velocity)
+        let dv = v - self.velocity;
+        self.load.force - self.resistance.translational * dv - self.lubrication * dv
     }
 
     /// Torque at angular velocity `w`.
@@ -143,6 +163,36 @@ pub trait FluidSide {
     /// loads gave the spheres beyond the computed ones. A fluid that is a momentum reservoir
     /// (the mocks) ignores it.
     fn add_momentum(&mut self, force: DVec3);
+    /// Grid spacing h (m) the loads are resolved on; 0 for a fluid that resolves every gap
+    /// (the analytic mocks), which turns the lubrication correction off.
+    fn grid_spacing(&self) -> f64 {
+        0.0
+    }
+    /// The static walls within `range` (m) of the surface of a sphere at `x` of radius `a`:
+    /// gap and normal of each (cleared first). The default takes the nearest wall of
+    /// [`FluidSide::wall_distance`] with its normal by central differences.
+    fn wall_gaps(&self, x: DVec3, a: f64, range: f64, out: &mut Vec<WallGap>) {
+        out.clear();
+        let d = self.wall_distance(x);
+        if !(d.is_finite() && d - a <= range) {
+            return;
+        }
+        if let Some(normal) = sdf_normal(|p| self.wall_distance(p), x, a) {
+            out.push(WallGap { gap: d - a, normal });
+        }
+    }
+}
+
+/// Unit gradient of a distance function at `x` by central differences of step `1e-4 a`, or
+/// `None` where it vanishes (a ridge of the distance field).
+pub fn sdf_normal(f: impl Fn(DVec3) -> f64, x: DVec3, a: f64) -> Option<DVec3> {
+    let e = 1e-4 * a;
+    let g = DVec3::new(
+        f(x + DVec3::X * e) - f(x - DVec3::X * e),
+        f(x + DVec3::Y * e) - f(x - DVec3::Y * e),
+        f(x + DVec3::Z * e) - f(x - DVec3::Z * e),
+    );
+    g.try_normalize()
 }
 
 /// The particle side of the coupling: spheres with stable ids, loads in, DEM substeps.
@@ -160,4 +210,9 @@ pub trait ParticleSide {
     fn gravity(&self) -> DVec3;
     /// Simulated time (s).
     fn time(&self) -> f64;
+    /// The bonded sphere pairs by id (each pair once, lower id first; cleared first): they
+    /// get no lubrication correction. The default has none.
+    fn bonded_pairs(&self, out: &mut Vec<[u64; 2]>) {
+        out.clear();
+    }
 }

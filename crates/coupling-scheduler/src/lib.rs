@@ -32,6 +32,7 @@
 //! let config = CouplerConfig {
 //!     scheme: Scheme::LargeInterval { resistance: ResistanceModel::Stokes },
 //!     fluid_step: FluidStep::Adaptive { dt_max: f64::INFINITY },
+//!     lubrication: None,
 //! };
 //! let mut c = Coupler::new(fluid, particles, config).unwrap();
 //! assert!(c.table().ci_over_tau > 100.0); // one coupling interval is > 100 τ_p …
@@ -45,6 +46,7 @@ pub mod adapters;
 pub mod coupler;
 pub mod error;
 pub mod interface;
+pub mod lubrication;
 pub mod mock;
 pub mod resistance;
 pub mod runner;
@@ -57,6 +59,7 @@ pub use error::{CouplingError, Result};
 pub use interface::{
     FluidSide, LinearisedLoad, Load, ParticleSide, Resistance, SideError, SphereState,
 };
+pub use lubrication::Lubrication;
 pub use runner::{Run, Sample, Summary, run_scenario};
 pub use scenario::{Loaded, Scenario, ScenarioError};
 pub use schedule::{Limit, TimeStepTable};

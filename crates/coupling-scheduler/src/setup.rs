@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::adapters::{DemSide, FluidIbSide};
 use crate::coupler::{Coupler, CouplerConfig, FluidStep, Scheme};
 use crate::error::{CouplingError, Result};
+use crate::lubrication::Lubrication;
 
 /// The fluid (seed eqs 1–2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -106,6 +107,14 @@ pub struct CouplingSpec {
     /// Smallest sphere diameter in grid cells accepted, d_p/h (default 6).
     #[serde(default = "default_min_cells")]
     pub min_cells_per_diameter: f64,
+    /// Normal lubrication correction below the resolved gap (default on with the measured
+    /// grid gap; `None`: off).
+    #[serde(default = "default_lubrication")]
+    pub lubrication: Option<Lubrication>,
+}
+
+fn default_lubrication() -> Option<Lubrication> {
+    Some(Lubrication::default())
 }
 
 /// The coupled sections together.
@@ -316,6 +325,7 @@ impl CoupledSpec {
         let config = CouplerConfig {
             scheme: self.coupling.scheme,
             fluid_step: self.coupling.fluid_step,
+            lubrication: self.coupling.lubrication,
         };
         let mut fluid = FluidIbSide::new(solver, Some(walls.clone()));
         for (axis, (name, a)) in [

@@ -52,6 +52,7 @@ fn large() -> CouplerConfig {
         fluid_step: FluidStep::Adaptive {
             dt_max: f64::INFINITY,
         },
+        lubrication: None,
     }
 }
 
@@ -150,6 +151,7 @@ fn strict_scheme_diverges_beyond_tau_p_and_is_refused_there() {
                 accept_violation: true,
             },
             fluid_step: FluidStep::Fixed { dt: ci },
+            lubrication: None,
         };
         let mut c = Coupler::new(fluid, parts, config).unwrap();
         let mut slip = -u.x;
@@ -172,6 +174,7 @@ fn strict_scheme_diverges_beyond_tau_p_and_is_refused_there() {
             accept_violation: false,
         },
         fluid_step: FluidStep::Fixed { dt: 3.0 * tau() },
+        lubrication: None,
     };
     match Coupler::new(fluid, parts, config) {
         Err(CouplingError::CriterionViolated {
@@ -200,6 +203,7 @@ fn strict_adaptive_interval_is_the_eq14_limit() {
             accept_violation: false,
         },
         fluid_step: FluidStep::Adaptive { dt_max: 1.0 },
+        lubrication: None,
     };
     let c = Coupler::new(fluid, parts, config).unwrap();
     let t = c.table();

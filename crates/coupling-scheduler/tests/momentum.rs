@@ -89,7 +89,7 @@ proptest! {
         } else {
             Scheme::Strict { accept_violation: true }
         };
-        let config = CouplerConfig { scheme, fluid_step: FluidStep::Fixed { dt: 3.0 * dt } };
+        let config = CouplerConfig { scheme, fluid_step: FluidStep::Fixed { dt: 3.0 * dt }, lubrication: None };
         let mut c = Coupler::new(fluid, DemSide::new(sys), config).unwrap();
         for _ in 0..2 {
             let before: Vec<SphereState> = c.spheres().to_vec();

@@ -73,6 +73,7 @@
 
 pub mod bonds;
 pub mod contacts;
+mod drag;
 pub mod error;
 pub mod material;
 pub mod neighbor;

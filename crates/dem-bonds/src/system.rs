@@ -23,7 +23,9 @@
 //! An implicit linear drag ([`DemSystem::set_external_drag`]) turns each half kick into the
 //! exact solution of `m dv/dt = F − c v` over Δt/2 with `F` held, `v ← e v + φ F`
 //! (`e = exp(−cΔt/2m)`, `φ = (1 − e)/c`): a fluid load linearised in the sphere velocity
-//! stays stable however small the particle response time `m/c` is against Δt.
+//! stays stable however small the particle response time `m/c` is against Δt. The drag may
+//! have an anisotropic translational part ([`DemSystem::set_external_drag_tensor`], a normal
+//! lubrication resistance): the kick is then the matrix exponential `v ← E v + Φ F`.
 //!
 //! # Storage order
 //!
@@ -53,11 +55,12 @@
 //! independent of the storage order of the spheres ([`DemSystem::reorder`]; tested with
 //! contacts in `tests/system_determinism.rs`).
 
-use glam::{DQuat, DVec3};
+use glam::{DMat3, DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::bonds::{Bond, BondEnd, BondLoads, BondParams, BondState, EndMass, evaluate};
 use crate::contacts::{ContactModel, ContactStats, EdgeTask, MainTask, PackBlock};
+use crate::drag::{drag_half_kick, tensor_half_kick};
 use crate::error::{DemError, ForceChannel, Owner, fmt_vec};
 use crate::material::{RodMaterial, validate_contact_material};
 use crate::neighbor::TopTwo;
@@ -519,16 +522,6 @@ fn validate_config(c: &DemConfig) -> Result<(), DemError> {
     Ok(())
 }
 
-/// The exact half kick under a linear drag `c` for mass (or inertia) `m` over `h`: `(e, φ)`
-/// with `v(h) = e v(0) + φ F` for `m dv/dt = F − c v`, `F` constant; `(1, h/m)` for `c = 0`.
-fn drag_half_kick(c: f64, m: f64, h: f64) -> (f64, f64) {
-    if c == 0.0 {
-        return (1.0, h / m);
-    }
-    let x = c * h / m;
-    ((-x).exp(), -(-x).exp_m1() / c)
-}
-
 /// The bonded-sphere DEM system.
 #[derive(Debug, Clone)]
 pub struct DemSystem {
@@ -554,6 +547,12 @@ pub struct DemSystem {
     /// Per sphere the exact half kick under that drag, `[e_v, φ_v, e_ω, φ_ω]` with
     /// `v ← e_v v + φ_v F` (module docs, "External loads"); empty without drag.
     drag_kick: Vec<[f64; 4]>,
+    /// Per sphere the anisotropic part `K` of the translational drag
+    /// ([`DemSystem::set_external_drag_tensor`]; empty when the drag is scalar).
+    drag_tensor: Vec<DMat3>,
+    /// Per sphere the exact translational half kick under `c_v I + K`, `[E, Φ]` with
+    /// `v ← E v + Φ F`; empty when the drag is scalar.
+    tensor_kick: Vec<[DMat3; 2]>,
     /// Per sphere `m g`.
     weight: Vec<DVec3>,
     last_contacts: Option<ContactStats>,
@@ -646,6 +645,8 @@ impl DemSystem {
             kick: Vec::new(),
             drag: Vec::new(),
             drag_kick: Vec::new(),
+            drag_tensor: Vec::new(),
+            tensor_kick: Vec::new(),
             weight: Vec::new(),
             last_contacts: None,
             report,
@@ -808,8 +809,66 @@ impl DemSystem {
             .zip(rotational)
             .map(|(&cv, &cw)| [cv, cw])
             .collect();
+        self.drag_tensor.clear();
         self.rebuild_constants();
         Ok(())
+    }
+
+    /// Sets an implicit linear drag with an anisotropic translational part: the total force
+    /// is `F − (c_v I + K) v` and the torque `T − c_ω ω`, integrated exactly over each half
+    /// kick (`v ← E v + Φ F`, `E = exp(−(c_v I + K) Δt/2m)`, `Φ = (c_v I + K)⁻¹ (I − E)`, through
+    /// the eigen-decomposition of `K`). This is how a coupler holds a normal lubrication
+    /// resistance `Σ c_k n_k n_kᵀ` (which resists approach along `n_k` only) beside the
+    /// isotropic self-resistance. `K` must be symmetric, finite and positive semi-definite
+    /// (kg/s); `c_v`, `c_ω` as in [`DemSystem::set_external_drag`].
+    pub fn set_external_drag_tensor(
+        &mut self,
+        translational: &[f64],
+        anisotropic: &[DMat3],
+        rotational: &[f64],
+    ) -> Result<(), DemError> {
+        let n = self.spheres.len();
+        if anisotropic.len() != n {
+            return Err(DemError::InvalidInput {
+                field: "external_drag.anisotropic.len()".into(),
+                value: anisotropic.len().to_string(),
+                reason: format!("must equal the number of spheres {n}"),
+            });
+        }
+        for (k, m) in anisotropic.iter().enumerate() {
+            let bad = |reason: &str| DemError::InvalidInput {
+                field: format!("external_drag.anisotropic[{k}]"),
+                value: format!("{m:?}"),
+                reason: format!("{reason} (sphere id {})", self.spheres.id[k]),
+            };
+            if !m.is_finite() {
+                return Err(bad("must be finite"));
+            }
+            let scale = m
+                .abs()
+                .to_cols_array()
+                .iter()
+                .fold(0.0f64, |a, &x| a.max(x));
+            if !(*m - m.transpose()).abs_diff_eq(DMat3::ZERO, 1e-12 * scale) {
+                return Err(bad("must be symmetric"));
+            }
+            let (lambda, _) = crate::drag::symmetric_eigen(*m);
+            if lambda.iter().any(|&l| l < -1e-12 * scale) {
+                return Err(bad("must be positive semi-definite"));
+            }
+        }
+        self.set_external_drag(translational, rotational)?;
+        if anisotropic.iter().any(|m| *m != DMat3::ZERO) {
+            self.drag_tensor = anisotropic.to_vec();
+            self.rebuild_constants();
+        }
+        Ok(())
+    }
+
+    /// The anisotropic translational drag `K` per sphere set by
+    /// [`DemSystem::set_external_drag_tensor`] (empty when the drag is scalar).
+    pub fn external_drag_tensor(&self) -> &[DMat3] {
+        &self.drag_tensor
     }
 
     /// The implicit drag coefficients `[c_v, c_ω]` per sphere set by
@@ -902,6 +961,9 @@ impl DemSystem {
         if !self.drag.is_empty() {
             gather(&mut self.drag, order);
         }
+        if !self.drag_tensor.is_empty() {
+            gather(&mut self.drag_tensor, order);
+        }
         self.rebuild_constants();
         self.reindex_after_permute();
         if let (Some(c), Some(state)) = (self.contacts.as_mut(), contact_state) {
@@ -972,6 +1034,15 @@ impl DemSystem {
                 [ev, pv, ew, pw]
             })
             .collect();
+        self.tensor_kick = self
+            .drag_tensor
+            .iter()
+            .enumerate()
+            .map(|(k, &m)| {
+                let (e, phi) = tensor_half_kick(self.drag[k][0], m, s.mass[k], h);
+                [e, phi]
+            })
+            .collect();
     }
 
     /// Number of blocks the step's sweeps are split into: the rayon pool's threads for systems
@@ -1038,6 +1109,10 @@ impl DemSystem {
                 gather(&mut self.drag, order);
                 gather(&mut self.drag_kick, order);
             }
+            if !self.drag_tensor.is_empty() {
+                gather(&mut self.drag_tensor, order);
+                gather(&mut self.tensor_kick, order);
+            }
             self.reindex_after_permute();
             return;
         };
@@ -1055,6 +1130,10 @@ impl DemSystem {
                 if !self.drag.is_empty() {
                     c.apply(&mut self.drag);
                     c.apply(&mut self.drag_kick);
+                }
+                if !self.drag_tensor.is_empty() {
+                    c.apply(&mut self.drag_tensor);
+                    c.apply(&mut self.tensor_kick);
                 }
             },
         );
@@ -1106,7 +1185,7 @@ impl DemSystem {
     fn drift(&mut self, dt: f64, bounds: &[usize], sorted: bool) -> bool {
         let s = &mut self.spheres;
         let (force, torque, kick, fixity) = (&s.force, &s.torque, &self.kick, &s.fixity);
-        let drag_kick = &self.drag_kick;
+        let (drag_kick, tensor_kick) = (&self.drag_kick, &self.tensor_kick);
         let (radius, mass, material) = (&s.radius, &s.mass, &s.material);
         let v = par::split_mut(&mut s.velocity, bounds);
         let w = par::split_mut(&mut s.omega, bounds);
@@ -1135,6 +1214,11 @@ impl DemSystem {
             } else {
                 &drag_kick[r.clone()]
             };
+            let tensor_kick = if tensor_kick.is_empty() {
+                &[][..]
+            } else {
+                &tensor_kick[r.clone()]
+            };
             let (radius, mass, material) = (&radius[r.clone()], &mass[r.clone()], &material[r]);
             for i in 0..n {
                 let fx = fixity[i];
@@ -1149,7 +1233,10 @@ impl DemSystem {
                 } else {
                     let [ev, pv, ew, pw] = drag_kick[i];
                     if !fx.translation {
-                        v[i] = v[i] * ev + force[i] * pv;
+                        v[i] = match tensor_kick.get(i) {
+                            Some([e, phi]) => *e * v[i] + *phi * force[i],
+                            None => v[i] * ev + force[i] * pv,
+                        };
                     }
                     if !fx.rotation {
                         w[i] = w[i] * ew + torque[i] * pw;
@@ -1267,7 +1354,7 @@ impl DemSystem {
             &s.position,
             &s.radius,
         );
-        let drag_kick = &self.drag_kick;
+        let (drag_kick, tensor_kick) = (&self.drag_kick, &self.tensor_kick);
         let mut mains: Vec<Option<MainTask<'_>>> = match self.contacts.as_mut() {
             Some(c) => c.main_tasks(dt).into_iter().map(Some).collect(),
             None => Vec::new(),
@@ -1313,6 +1400,11 @@ impl DemSystem {
             } else {
                 &drag_kick[r.clone()]
             };
+            let tensor_kick = if tensor_kick.is_empty() {
+                &[][..]
+            } else {
+                &tensor_kick[r.clone()]
+            };
             let (pos, rad) = (&pos[r.clone()], &rad[r]);
             let mut bad = false;
             // Spheres i0.. of the block whose contact sums `cf`, `ct` are final.
@@ -1355,7 +1447,10 @@ impl DemSystem {
                         } else {
                             let [ev, pv, ew, pw] = drag_kick[i];
                             if !fx.translation {
-                                v[i] = v[i] * ev + fi * pv;
+                                v[i] = match tensor_kick.get(i) {
+                                    Some([e, phi]) => *e * v[i] + *phi * fi,
+                                    None => v[i] * ev + fi * pv,
+                                };
                             }
                             if !fx.rotation {
                                 w[i] = w[i] * ew + ti * pw;

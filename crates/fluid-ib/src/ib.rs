@@ -217,6 +217,12 @@ impl IbState {
         &self.loads
     }
 
+    /// Forces on every body of the last step, static bodies first (the outer iterations'
+    /// convergence test).
+    pub fn body_forces(&self) -> impl Iterator<Item = DVec3> + '_ {
+        self.static_loads.iter().chain(&self.loads).map(|l| l.force)
+    }
+
     /// Loads of the static bodies with their names.
     pub fn static_loads(&self) -> Vec<(String, HydroLoad)> {
         self.statics

@@ -106,6 +106,36 @@ pub struct Numerics {
     pub pressure_update: PressureUpdate,
     /// Linear solvers.
     pub solvers: SolverOptions,
+    /// Outer (pressure-correction) iterations per step.
+    #[serde(default)]
+    pub outer: OuterCorrectors,
+}
+
+/// Outer iterations of one step: the momentum solve and the projection repeated with the
+/// updated pressure (the same `uⁿ`, `uⁿ⁻¹`), as PISO/PIMPLE correctors. At νΔt/h² ≫ 1 one
+/// incremental projection is one Uzawa iteration on the pressure (the rotational update
+/// `−μ∇·u*` is the Uzawa step), so after a change of the boundary motion the loads reach
+/// their steady value only over several steps (measured, D5 box: 1.11, 1.26, 1.56, 1.65, 1.76
+/// of ≈ 1.9 in the five steps after a sphere starts moving). Repeating within the step until
+/// the loads settle removes that lag; the default of one iteration is the plain scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OuterCorrectors {
+    /// Largest number of iterations (≥ 1; 1: the plain incremental projection).
+    pub max_iterations: u32,
+    /// Stop when no body's force changed by more than this fraction of the largest body
+    /// force between two iterations (without bodies: of the largest pressure increment over
+    /// the largest pressure).
+    pub load_tolerance: f64,
+}
+
+impl Default for OuterCorrectors {
+    fn default() -> Self {
+        Self {
+            max_iterations: 1,
+            load_tolerance: 1e-3,
+        }
+    }
 }
 
 impl Default for Numerics {
@@ -118,6 +148,7 @@ impl Default for Numerics {
             dt_max: f64::INFINITY,
             pressure_update: PressureUpdate::Rotational,
             solvers: SolverOptions::default(),
+            outer: OuterCorrectors::default(),
         }
     }
 }
@@ -126,6 +157,14 @@ impl Numerics {
     fn validate(&self) -> Result<()> {
         positive("numerics.cfl_target", self.cfl_target)?;
         positive("numerics.cfl_max", self.cfl_max)?;
+        if self.outer.max_iterations == 0 {
+            return Err(FluidError::InvalidParameter {
+                field: "numerics.outer.max_iterations",
+                value: "0".into(),
+                reason: "must be >= 1",
+            });
+        }
+        positive("numerics.outer.load_tolerance", self.outer.load_tolerance)?;
         if !(self.dt_max > 0.0) {
             return Err(FluidError::InvalidParameter {
                 field: "numerics.dt_max",
@@ -152,6 +191,14 @@ pub struct StepStats {
     pub max_divergence: f64,
     /// Numeric refactorisations / hierarchy rebuilds this step.
     pub operator_updates: usize,
+}
+
+/// Iterations of two solves of one step added (outer iterations); the residual is the last.
+fn accumulate(a: SolveStats, b: SolveStats) -> SolveStats {
+    SolveStats {
+        iterations: a.iterations + b.iterations,
+        ..b
+    }
 }
 
 /// Builder of a [`FluidSolver`]; `build` validates everything.
@@ -999,100 +1046,134 @@ impl FluidSolver {
         // Momentum right-hand sides and solves.
         let g = self.fluid.body_acceleration;
         let mut vstats = [SolveStats::default(); 3];
-        for c in 0..3 {
-            self.momentum_rhs(c, dt, a1, a2, e0, e1, g[c]);
-            self.apply_pending_force(c);
-            self.ib.set_rhs(c, &mut self.rhs[c], self.vel[c].fixed_diag);
-            // Initial guess: extrapolation of the last two steps.
-            let fd = self.layout.faces(c);
-            let xs = &mut self.ustar[c];
-            for idx in 0..fd.len() {
-                xs[idx] = match self.kind[c][idx] {
-                    UNKNOWN => {
-                        if self.has_old {
-                            self.u[c][idx]
-                                + (dt / self.dt_old) * (self.u[c][idx] - self.u_old[c][idx])
-                        } else {
-                            self.u[c][idx]
-                        }
+        let mut pstats = SolveStats::default();
+        let outer = self.num.outer;
+        let mut last_loads: Vec<DVec3> = Vec::new();
+        for iteration in 0..outer.max_iterations {
+            for c in 0..3 {
+                self.momentum_rhs(c, dt, a1, a2, e0, e1, g[c]);
+                self.apply_pending_force(c);
+                self.ib.set_rhs(c, &mut self.rhs[c], self.vel[c].fixed_diag);
+                // Initial guess: extrapolation of the last two steps (later outer iterations start
+                // from the last projected velocity).
+                let fd = self.layout.faces(c);
+                let xs = &mut self.ustar[c];
+                for idx in 0..fd.len() {
+                    if iteration > 0 && self.kind[c][idx] == UNKNOWN {
+                        continue;
                     }
-                    IB => self.rhs[c][idx] / self.vel[c].fixed_diag,
-                    _ => self.u[c][idx],
+                    xs[idx] = match self.kind[c][idx] {
+                        UNKNOWN => {
+                            if self.has_old {
+                                self.u[c][idx]
+                                    + (dt / self.dt_old) * (self.u[c][idx] - self.u_old[c][idx])
+                            } else {
+                                self.u[c][idx]
+                            }
+                        }
+                        IB => self.rhs[c][idx] / self.vel[c].fixed_diag,
+                        _ => self.u[c][idx],
+                    };
+                }
+                let tol = self.num.solvers.velocity_tolerance;
+                let name = ["u", "v", "w"][c];
+                let st = self.vsolve[c].solve(
+                    &self.vel[c],
+                    &self.rhs[c],
+                    &mut self.ustar[c],
+                    tol,
+                    self.num.solvers.max_iterations,
+                    name,
+                )?;
+                vstats[c] = accumulate(vstats[c], st);
+            }
+            if self.ustar.iter().any(|v| v.iter().any(|x| !x.is_finite())) {
+                return Err(FluidError::NonFinite {
+                    field: "velocity",
+                    step: self.step + 1,
+                });
+            }
+
+            // Loads on immersed bodies from the discrete momentum balance (eq 4).
+            let inv_dt = 1.0 / dt;
+            self.ib.compute_loads(
+                &self.layout,
+                &self.base,
+                &self.ustar,
+                &self.u,
+                &self.u_old,
+                (a0 * inv_dt, a1 * inv_dt, a2 * inv_dt),
+                rho,
+            );
+
+            // Projection.
+            let tau = dt / (a0 * rho);
+            self.divergence_of_star();
+            for i in 0..self.prhs.len() {
+                self.prhs[i] = if self.pst.active[i] {
+                    -self.div[i] / tau
+                } else {
+                    0.0
                 };
             }
-            let tol = self.num.solvers.velocity_tolerance;
-            let name = ["u", "v", "w"][c];
-            vstats[c] = self.vsolve[c].solve(
-                &self.vel[c],
-                &self.rhs[c],
-                &mut self.ustar[c],
-                tol,
+            self.dp.iter_mut().for_each(|v| *v = 0.0);
+            let st = self.psolve.solve(
+                &self.pst,
+                &self.prhs,
+                &mut self.dp,
+                self.num.solvers.pressure_tolerance,
                 self.num.solvers.max_iterations,
-                name,
+                "pressure",
             )?;
-        }
-        if self.ustar.iter().any(|v| v.iter().any(|x| !x.is_finite())) {
-            return Err(FluidError::NonFinite {
-                field: "velocity",
-                step: self.step + 1,
-            });
-        }
-
-        // Loads on immersed bodies from the discrete momentum balance (eq 4).
-        let inv_dt = 1.0 / dt;
-        self.ib.compute_loads(
-            &self.layout,
-            &self.base,
-            &self.ustar,
-            &self.u,
-            &self.u_old,
-            (a0 * inv_dt, a1 * inv_dt, a2 * inv_dt),
-            rho,
-        );
-
-        // Projection.
-        let tau = dt / (a0 * rho);
-        self.divergence_of_star();
-        for i in 0..self.prhs.len() {
-            self.prhs[i] = if self.pst.active[i] {
-                -self.div[i] / tau
+            pstats = accumulate(pstats, st);
+            if self.dp.iter().any(|x| !x.is_finite()) {
+                return Err(FluidError::NonFinite {
+                    field: "pressure",
+                    step: self.step + 1,
+                });
+            }
+            self.correct_star(tau);
+            // Pressure update.
+            let chi = if self.num.pressure_update == PressureUpdate::Rotational {
+                rho * nu / (h * h * h)
             } else {
                 0.0
             };
-        }
-        self.dp.iter_mut().for_each(|v| *v = 0.0);
-        let pstats = self.psolve.solve(
-            &self.pst,
-            &self.prhs,
-            &mut self.dp,
-            self.num.solvers.pressure_tolerance,
-            self.num.solvers.max_iterations,
-            "pressure",
-        )?;
-        if self.dp.iter().any(|x| !x.is_finite()) {
-            return Err(FluidError::NonFinite {
-                field: "pressure",
-                step: self.step + 1,
-            });
-        }
-        self.correct_star(tau);
-        // Pressure update.
-        let chi = if self.num.pressure_update == PressureUpdate::Rotational {
-            rho * nu / (h * h * h)
-        } else {
-            0.0
-        };
-        if chi != 0.0 {
-            for &(i, sc) in &self.rot_scale {
-                self.div[i] /= sc;
+            if chi != 0.0 {
+                for &(i, sc) in &self.rot_scale {
+                    self.div[i] /= sc;
+                }
+            }
+            let (mut dmax, mut pmax) = (0.0f64, 0.0f64);
+            for i in 0..self.p.len() {
+                if self.pst.active[i] {
+                    let d = self.dp[i] - chi * self.div[i];
+                    self.p[i] += d;
+                    dmax = dmax.max(d.abs());
+                    pmax = pmax.max(self.p[i].abs());
+                }
+            }
+            self.pnull.project(&mut self.p);
+            if outer.max_iterations == 1 {
+                break;
+            }
+            // Converged when the loads (or, without bodies, the pressure) settled.
+            let loads: Vec<DVec3> = self.ib.body_forces().collect();
+            let settled = if loads.is_empty() {
+                dmax <= outer.load_tolerance * pmax
+            } else {
+                let scale = loads.iter().map(|f| f.length()).fold(0.0, f64::max);
+                iteration > 0
+                    && loads
+                        .iter()
+                        .zip(&last_loads)
+                        .all(|(a, b)| (*a - *b).length() <= outer.load_tolerance * scale)
+            };
+            last_loads = loads;
+            if settled {
+                break;
             }
         }
-        for i in 0..self.p.len() {
-            if self.pst.active[i] {
-                self.p[i] += self.dp[i] - chi * self.div[i];
-            }
-        }
-        self.pnull.project(&mut self.p);
 
         // Commit.
         for c in 0..3 {

@@ -12,6 +12,9 @@
 //!   `Ω = γ̇/2` (3 %) and translation with the local fluid (≤ 0.03 γ̇a) at CI ≥ 50 τ_p; the strict
 //!   scheme diverges even at 0.1 τ_p (the explicit added-mass instability, measured), so it
 //!   cannot serve as the reference there.
+//! * D5 — a sphere approaching a plane wall: the resolved force plus the lubrication
+//!   correction against Brenner's (1961) exact series, 10 %, held at gaps 0.05a–1a; and the
+//!   coupled free approach at CI ≫ τ_p (velocity vs the quasi-steady one, 15 %).
 //! * D6 — a sphere held touching a plane wall in linear shear: force and torque against
 //!   O'Neill (1968), 5 %.
 //! * D7 — the default scenario's flexible rod driven by a constant flow rate into the pore: it
@@ -43,6 +46,7 @@ pub fn large_interval(resistance: ResistanceModel) -> CouplerConfig {
         fluid_step: FluidStep::Adaptive {
             dt_max: f64::INFINITY,
         },
+        lubrication: Some(coupling_scheduler::Lubrication::default()),
     }
 }
 
@@ -53,6 +57,7 @@ pub fn strict_fixed(ci: f64) -> CouplerConfig {
             accept_violation: true,
         },
         fluid_step: FluidStep::Fixed { dt: ci },
+        lubrication: Some(coupling_scheduler::Lubrication::default()),
     }
 }
 
@@ -391,6 +396,26 @@ pub fn d2_shear() -> Vec<Check> {
     v
 }
 
+/// The steady Stokes load on one held sphere: steps of 100 viscous times of the box size `l`
+/// until the force changes by less than 1e-6 of itself (at most 60).
+fn steady_load(
+    s: &mut FluidSolver,
+    sp: fluid_ib::SphereKinematics,
+    l: f64,
+) -> Result<fluid_ib::HydroLoad, String> {
+    let dt = 100.0 * l * l * RHO_F / MU;
+    let mut last = DVec3::NAN;
+    for _ in 0..60 {
+        s.advance(dt, &[sp]).map_err(|e| e.to_string())?;
+        let f = s.loads()[0].force;
+        if (f - last).length() < 1e-6 * f.length() {
+            break;
+        }
+        last = f;
+    }
+    Ok(s.loads()[0])
+}
+
 /// D6 loads of a sphere held touching the wall of a linear shear flow: `(F_x / (6πμa γ̇a),
 /// −T_z / (4πμa³γ̇))` (O'Neill 1968 gives 1.7005 and 0.9440 for an unbounded shear), for a
 /// sphere of radius `a_h` cells at the centre of the no-slip wall y = 0 of a box periodic in
@@ -418,17 +443,7 @@ pub fn d6_run(a_h: f64, l_a: f64, h_a: f64) -> Result<(f64, f64), String> {
         .map_err(|e| e.to_string())?;
     s.set_velocity(|x| DVec3::new(gamma * x.y, 0.0, 0.0));
     let sp = fluid_ib::SphereKinematics::at_rest(DVec3::new(0.5 * lx, A, 0.5 * lx), A);
-    let dt = 100.0 * ly * ly * RHO_F / MU;
-    let mut last = DVec3::NAN;
-    for _ in 0..60 {
-        s.advance(dt, &[sp]).map_err(|e| e.to_string())?;
-        let f = s.loads()[0].force;
-        if (f - last).length() < 1e-6 * f.length() {
-            break;
-        }
-        last = f;
-    }
-    let l = s.loads()[0];
+    let l = steady_load(&mut s, sp, ly)?;
     let pi = std::f64::consts::PI;
     Ok((
         l.force.x / (6.0 * pi * MU * A * gamma * A),
@@ -603,10 +618,213 @@ pub fn d7_clog() -> Vec<Check> {
     }
 }
 
+/// D5 gaps (gap/a) of the rows: the range of REFERENCES.md D5.
+pub const D5_GAPS: [f64; 5] = [0.05, 0.1, 0.2, 0.5, 1.0];
+
+/// A box for D5: periodic in x and z over `l_a` radii, the no-slip wall y = 0, an open top
+/// (pressure 0) at `l_a` radii; cells of `A / a_h`; Stokes or full Navier–Stokes.
+fn d5_box(a_h: f64, l_a: f64, advection: bool) -> Result<(FluidSolver, f64), String> {
+    let h = A / a_h;
+    let n = (l_a * a_h).round() as usize;
+    let bc = BoundaryConditions::walls()
+        .periodic(0)
+        .periodic(2)
+        .with(BoxFace::YMax, FaceBc::Pressure { pressure: 0.0 });
+    let s = FluidSolver::builder()
+        .grid(Grid::new(DVec3::ZERO, [n, n, n], h).map_err(|e| e.to_string())?)
+        .fluid(FluidProperties::new(RHO_F, MU / RHO_F))
+        .boundary_conditions(bc)
+        .numerics(Numerics {
+            advection,
+            ..Numerics::default()
+        })
+        .build()
+        .map_err(|e| e.to_string())?;
+    Ok((s, n as f64 * h))
+}
+
+/// D5 held approach: a sphere of radius `a_h` cells held at `gap_a` radii from the wall of
+/// [`d5_box`] (10 radii), centre `offset` cells off the grid nodes, moving toward the wall at
+/// `U`; steady Stokes flow. Returns the normal force over `6πμaU`: resolved alone, and with
+/// the coupler's lubrication correction ([`coupling_scheduler::lubrication`]) added.
+pub fn d5_held(a_h: f64, gap_a: f64, offset: f64) -> Result<(f64, f64), String> {
+    let (mut s, l) = d5_box(a_h, 10.0, false)?;
+    let h = A / a_h;
+    let u = 1e-6;
+    let mut sp = fluid_ib::SphereKinematics::at_rest(
+        DVec3::new(
+            0.5 * l + offset * h,
+            A * (1.0 + gap_a),
+            0.5 * l + 0.5 * offset * h,
+        ),
+        A,
+    );
+    sp.velocity = DVec3::new(0.0, -u, 0.0);
+    let six = 6.0 * std::f64::consts::PI * MU * A;
+    let resolved = steady_load(&mut s, sp, l)?.force.y / (six * u);
+    let lub = coupling_scheduler::Lubrication::default().wall(MU, A, gap_a * A, h) / six;
+    Ok((resolved, resolved + lub))
+}
+
+/// The history of a D5 free approach: per interval (gap/a at its start, `v · 6πμa λ(gap) /
+/// F_net` at its end).
+#[derive(Debug, Clone)]
+pub struct ApproachRun {
+    /// (gap/a at the start of the interval, velocity at its end over Brenner's quasi-steady
+    /// velocity).
+    pub samples: Vec<(f64, f64)>,
+    /// CI / τ_p of the first interval.
+    pub ci_over_tau: f64,
+    /// The error that stopped the run early, if any.
+    pub stopped: Option<String>,
+}
+
+impl ApproachRun {
+    /// The ratio at `gap_a`, interpolated linearly between the samples that straddle it
+    /// (NaN if the run did not reach it).
+    pub fn ratio_at(&self, gap_a: f64) -> f64 {
+        self.samples
+            .windows(2)
+            .find(|w| w[0].0 >= gap_a && w[1].0 <= gap_a)
+            .map(|w| {
+                let t = (w[0].0 - gap_a) / (w[0].0 - w[1].0);
+                w[0].1 + t * (w[1].1 - w[0].1)
+            })
+            .unwrap_or(f64::NAN)
+    }
+}
+
+/// D5 free approach: a sphere (ρ_p/ρ_f = 2, a/h = `a_h`) settling from rest at gap 2.5a onto
+/// the wall of [`d5_box`] at a Stokes speed of 0.1 mm/s (Re_p = 2e-4), coupled by `config` at
+/// the CFL interval until the gap is below 0.045a. Its velocity is compared with Brenner's
+/// quasi-steady `F_net / (6πμa λ(gap))`: the lubrication correction integrated implicitly
+/// over intervals of thousands of τ_p.
+pub fn d5_approach(
+    a_h: f64,
+    config: CouplerConfig,
+    max_intervals: usize,
+) -> Result<ApproachRun, String> {
+    let (solver, l) = d5_box(a_h, 10.0, true)?;
+    let rho_p = 2.0 * RHO_F;
+    let u_st = 1e-4;
+    let g = DVec3::new(0.0, -9.0 * MU * u_st / (2.0 * (rho_p - RHO_F) * A * A), 0.0);
+    let x0 = DVec3::new(0.5 * l + 0.37 * A / a_h, 3.5 * A, 0.5 * l);
+    let mut c = one_sphere(solver, rho_p, x0, g, config);
+    let ci_over_tau = c.table().ci_over_tau;
+    let vol = 4.0 / 3.0 * std::f64::consts::PI * A.powi(3);
+    let f_net = (rho_p - RHO_F) * vol * g.y;
+    let six = 6.0 * std::f64::consts::PI * MU * A;
+    let mut samples = Vec::new();
+    let mut stopped = None;
+    let mut start = x0.y;
+    for _ in 0..max_intervals {
+        if let Err(e) = c.step() {
+            stopped = Some(e.to_string());
+            break;
+        }
+        // The loads of the interval were computed at its start: the velocity it ends with is
+        // the quasi-steady one of the start's gap.
+        let s = c.spheres()[0];
+        let gap = start / A - 1.0;
+        let lambda = coupling_scheduler::resistance::brenner_normal_factor(1.0 + gap);
+        samples.push((gap, s.velocity.y * six * lambda / f_net));
+        start = s.position.y;
+        if gap < 0.045 {
+            break;
+        }
+    }
+    Ok(ApproachRun {
+        samples,
+        ci_over_tau,
+        stopped,
+    })
+}
+
+/// D5 rows: the approach force against Brenner's exact series (REFERENCES.md D5), 10 %, with
+/// the lubrication correction, held at the gaps of [`D5_GAPS`] (d/h = 8, centre off the grid
+/// nodes); the resolved force alone at gap 0.05a (the need for the correction, measured); and
+/// the free approach (the coupled sphere settling onto the wall at CI ≫ τ_p), whose velocity
+/// against Brenner's quasi-steady one is held to 15 %: it carries, besides the force error,
+/// the fluid's lag — after a change of the sphere velocity the incremental projection at
+/// νΔt/h² ≫ 1 reaches the steady load only over several steps (measured: 1.11, 1.26, 1.56,
+/// 1.65, 1.76 of ≈ 1.9 in the five steps after a step change), which leaves the approach
+/// 2–7 % fast above gap 0.2a and up to 10 % slow near 0.1a, and makes the start from rest a
+/// damped oscillation (velocity 0.2–2.2× the quasi-steady one in the first 15 intervals; the
+/// rows start at gap 2.5a so that it has died out by 1a).
+pub fn d5_lubrication() -> Vec<Check> {
+    let case = "D5 sphere approaching a plane wall (Brenner 1961; d/h = 8, box 10a)";
+    let mut v = Vec::new();
+    for gap in D5_GAPS {
+        let brenner = coupling_scheduler::resistance::brenner_normal_factor(1.0 + gap);
+        match d5_held(4.0, gap, 0.37) {
+            Ok((resolved, corrected)) => {
+                v.push(Check::new(
+                    case,
+                    format!("held, gap/a = {gap}: F / (6 pi mu a U), resolved + lubrication"),
+                    brenner,
+                    corrected,
+                    Tolerance::Relative(0.10),
+                ));
+                if gap == D5_GAPS[0] {
+                    v.push(Check::new(
+                        case,
+                        format!(
+                            "held, gap/a = {gap}: resolved alone / Brenner (the grid's deficit)"
+                        ),
+                        0.6,
+                        resolved / brenner,
+                        Tolerance::AtMost,
+                    ));
+                }
+            }
+            Err(e) => v.push(Check::new(
+                case,
+                format!("held, gap/a = {gap}: run failed: {e}"),
+                brenner,
+                f64::NAN,
+                Tolerance::Relative(0.10),
+            )),
+        }
+    }
+    match d5_approach(
+        4.0,
+        large_interval(ResistanceModel::WallCorrected { min_gap: 0.05 }),
+        400,
+    ) {
+        Ok(run) => {
+            for gap in D5_GAPS {
+                v.push(Check::new(
+                    case,
+                    format!(
+                        "free approach at CI/tau_p = {:.0}, gap/a = {gap}: v / (F_net / 6 pi mu a lambda), 15 % (the fluid's lag included){}",
+                        run.ci_over_tau,
+                        run.stopped
+                            .as_ref()
+                            .map(|e| format!(" (stopped: {e})"))
+                            .unwrap_or_default()
+                    ),
+                    1.0,
+                    run.ratio_at(gap),
+                    Tolerance::Relative(0.15),
+                ));
+            }
+        }
+        Err(e) => v.push(Check::new(
+            case,
+            format!("free approach: run failed: {e}"),
+            1.0,
+            f64::NAN,
+            Tolerance::Relative(0.15),
+        )),
+    }
+    v
+}
+
 /// Every coupled case.
 pub fn all() -> Vec<Check> {
     let mut v = d1_settling();
     v.extend(d2_shear());
+    v.extend(d5_lubrication());
     v.extend(d6_wall_shear());
     v.extend(d7_clog());
     v

@@ -22,3 +22,8 @@ fn d6_wall_shear() {
 fn d7_clog() {
     assert_checks(&cases::d7_clog());
 }
+
+#[test]
+fn d5_lubrication() {
+    assert_checks(&cases::d5_lubrication());
+}
