@@ -5,16 +5,17 @@
 //! * D1 — a sphere settling in a periodic cube at Re_p ≈ 2e-3 for ρ_p/ρ_f = 0.8 (rising), 1.1,
 //!   2 and 10: settling speed relative to the volume flux against `U_Stokes / K(c)`, `K` the drag
 //!   factor of the simple-cubic array at the box's solid fraction c (Hasimoto 1959 / Sangani &
-//!   Acrivos 1982, REFERENCES.md C4: the wall correction of the box used), 5 %; no coupling
-//!   the start-up transient damped within 3 %; CI/τ_p ≥ 50 reached; the strict scheme at 0.5 τ_p
-//!   agreeing with it (2 %), and the strict scheme at its own limit CI = τ_p oscillating (measured).
+//!   Acrivos 1982, REFERENCES.md C4: the wall correction of the box used), 5 %; the transient
+//!   monotone and within 3 % of the final value after two intervals; CI/τ_p ≥ 50 reached; the
+//!   strict scheme at 0.5 τ_p agreeing with it (2 %), and the strict scheme at its own limit
+//!   CI = τ_p oscillating (measured).
 //! * D2 — a neutrally buoyant free sphere near the centre of a plane Couette flow: spin
 //!   `Ω = γ̇/2` (3 %) and translation with the local fluid (≤ 0.03 γ̇a) at CI ≥ 50 τ_p; the strict
 //!   scheme diverges even at 0.1 τ_p (the explicit added-mass instability, measured), so it
 //!   cannot serve as the reference there.
 //! * D5 — a sphere approaching a plane wall: the resolved force plus the lubrication
 //!   correction against Brenner's (1961) exact series, 10 %, held at gaps 0.05a–1a; and the
-//!   coupled free approach at CI ≫ τ_p (velocity vs the quasi-steady one, 15 %).
+//!   coupled free approach at CI ≫ τ_p (velocity vs the quasi-steady one, 10 %).
 //! * D6 — a sphere held touching a plane wall in linear shear: force and torque against
 //!   O'Neill (1968), 5 %.
 //! * D7 — the default scenario's flexible rod driven by a constant flow rate into the pore: it
@@ -22,7 +23,7 @@
 //!   rod (2 %), and the pressure drop is higher than without the rod.
 
 use coupling_scheduler::adapters::{DemSide, FluidIbSide};
-use coupling_scheduler::setup::pressure_drop_x;
+use coupling_scheduler::setup::{COUPLED_OUTER, pressure_drop_x};
 use coupling_scheduler::{Coupler, CouplerConfig, FluidStep, ResistanceModel, Scheme};
 use dem_bonds::{DemConfig, DemSystem, FreeSphereSpec, RodMaterial};
 use fluid_ib::{BoundaryConditions, BoxFace, FaceBc, FluidProperties, FluidSolver, Grid, Numerics};
@@ -168,7 +169,10 @@ pub fn d1_run(ratio: f64, config: CouplerConfig, intervals: usize) -> SettlingRu
                 .periodic(1)
                 .periodic(2),
         )
-        .numerics(Numerics::default())
+        .numerics(Numerics {
+            outer: COUPLED_OUTER,
+            ..Numerics::default()
+        })
         .build()
         .expect("fluid");
     let x0 = DVec3::splat(0.5 * l) + DVec3::new(0.13, 0.29, 0.41) * H;
@@ -234,10 +238,23 @@ pub fn d1_settling() -> Vec<Check> {
             r.ci_over_tau,
             Tolerance::AtLeast,
         ));
-        // The coupling transient after the two start-up intervals (the first starts the flow
-        // around a sphere at rest, the second receives the first one's returned momentum) is a
-        // damped alternation (ratio ≈ −0.5 per interval, measured): every later value stays
-        // within 3 % of the final one.
+        // The transient is monotone (issue #9): with the fluid's outer iterations the loads
+        // belong to the sphere velocity of the step (no lag), and the speed approaches its
+        // final value from one side. Measured: the largest step against the direction of
+        // approach, over the final value.
+        let dir = r.history.first().map_or(0.0, |h0| (h0 - last).signum());
+        let reversal = r
+            .history
+            .windows(2)
+            .map(|w| ((w[1] - w[0]) * dir).max(0.0) / last.abs())
+            .fold(if r.history.len() > 2 { 0.0 } else { f64::NAN }, f64::max);
+        v.push(Check::new(
+            case.clone(),
+            "largest step against the approach over intervals 1-16 / final (monotone transient)",
+            1e-3,
+            reversal,
+            Tolerance::AtMost,
+        ));
         let spread = if r.history.len() > 2 {
             r.history[2..]
                 .iter()
@@ -248,7 +265,7 @@ pub fn d1_settling() -> Vec<Check> {
         };
         v.push(Check::new(
             case,
-            "max |speed - final| / final over intervals 3-16 (damped transient)",
+            "max |speed - final| / final over intervals 3-16",
             0.03,
             spread,
             Tolerance::AtMost,
@@ -320,7 +337,10 @@ pub fn d2_run(config: CouplerConfig, intervals: usize) -> ShearRun {
         .grid(Grid::new(DVec3::ZERO, [nx, ny, nz], H).expect("grid"))
         .fluid(FluidProperties::new(RHO_F, MU / RHO_F))
         .boundary_conditions(bc)
-        .numerics(Numerics::default())
+        .numerics(Numerics {
+            outer: COUPLED_OUTER,
+            ..Numerics::default()
+        })
         .build()
         .expect("fluid");
     solver.set_velocity(|x| DVec3::new(gamma * (x.y - 0.5 * ly), 0.0, 0.0));
@@ -622,8 +642,14 @@ pub fn d7_clog() -> Vec<Check> {
 pub const D5_GAPS: [f64; 5] = [0.05, 0.1, 0.2, 0.5, 1.0];
 
 /// A box for D5: periodic in x and z over `l_a` radii, the no-slip wall y = 0, an open top
-/// (pressure 0) at `l_a` radii; cells of `A / a_h`; Stokes or full Navier–Stokes.
-fn d5_box(a_h: f64, l_a: f64, advection: bool) -> Result<(FluidSolver, f64), String> {
+/// (pressure 0) at `l_a` radii; cells of `A / a_h`; Stokes or full Navier–Stokes; `outer`
+/// iterations per step.
+fn d5_box(
+    a_h: f64,
+    l_a: f64,
+    advection: bool,
+    outer: fluid_ib::OuterCorrectors,
+) -> Result<(FluidSolver, f64), String> {
     let h = A / a_h;
     let n = (l_a * a_h).round() as usize;
     let bc = BoundaryConditions::walls()
@@ -636,6 +662,7 @@ fn d5_box(a_h: f64, l_a: f64, advection: bool) -> Result<(FluidSolver, f64), Str
         .boundary_conditions(bc)
         .numerics(Numerics {
             advection,
+            outer,
             ..Numerics::default()
         })
         .build()
@@ -648,7 +675,7 @@ fn d5_box(a_h: f64, l_a: f64, advection: bool) -> Result<(FluidSolver, f64), Str
 /// `U`; steady Stokes flow. Returns the normal force over `6πμaU`: resolved alone, and with
 /// the coupler's lubrication correction ([`coupling_scheduler::lubrication`]) added.
 pub fn d5_held(a_h: f64, gap_a: f64, offset: f64) -> Result<(f64, f64), String> {
-    let (mut s, l) = d5_box(a_h, 10.0, false)?;
+    let (mut s, l) = d5_box(a_h, 10.0, false, Default::default())?;
     let h = A / a_h;
     let u = 1e-6;
     let mut sp = fluid_ib::SphereKinematics::at_rest(
@@ -704,7 +731,7 @@ pub fn d5_approach(
     config: CouplerConfig,
     max_intervals: usize,
 ) -> Result<ApproachRun, String> {
-    let (solver, l) = d5_box(a_h, 10.0, true)?;
+    let (solver, l) = d5_box(a_h, 10.0, true, COUPLED_OUTER)?;
     let rho_p = 2.0 * RHO_F;
     let u_st = 1e-4;
     let g = DVec3::new(0.0, -9.0 * MU * u_st / (2.0 * (rho_p - RHO_F) * A * A), 0.0);
@@ -743,14 +770,12 @@ pub fn d5_approach(
 /// D5 rows: the approach force against Brenner's exact series (REFERENCES.md D5), 10 %, with
 /// the lubrication correction, held at the gaps of [`D5_GAPS`] (d/h = 8, centre off the grid
 /// nodes); the resolved force alone at gap 0.05a (the need for the correction, measured); and
-/// the free approach (the coupled sphere settling onto the wall at CI ≫ τ_p), whose velocity
-/// against Brenner's quasi-steady one is held to 15 %: it carries, besides the force error,
-/// the fluid's lag — after a change of the sphere velocity the incremental projection at
-/// νΔt/h² ≫ 1 reaches the steady load only over several steps (measured: 1.11, 1.26, 1.56,
-/// 1.65, 1.76 of ≈ 1.9 in the five steps after a step change), which leaves the approach
-/// 2–7 % fast above gap 0.2a and up to 10 % slow near 0.1a, and makes the start from rest a
-/// damped oscillation (velocity 0.2–2.2× the quasi-steady one in the first 15 intervals; the
-/// rows start at gap 2.5a so that it has died out by 1a).
+/// the free approach (the coupled sphere settling onto the wall at CI ≫ τ_p, the fluid with
+/// its outer iterations), whose velocity against Brenner's quasi-steady one is held to 10 %.
+/// Without the outer iterations the free approach is 2–7 % fast above gap 0.2a, 10 % slow near
+/// 0.1a and starts with a damped oscillation (0.2–2.2× the quasi-steady velocity in the
+/// first 15 intervals): the loads then lag the sphere velocity by several steps
+/// ([`fluid_ib::OuterCorrectors`]).
 pub fn d5_lubrication() -> Vec<Check> {
     let case = "D5 sphere approaching a plane wall (Brenner 1961; d/h = 8, box 10a)";
     let mut v = Vec::new();
@@ -796,7 +821,7 @@ pub fn d5_lubrication() -> Vec<Check> {
                 v.push(Check::new(
                     case,
                     format!(
-                        "free approach at CI/tau_p = {:.0}, gap/a = {gap}: v / (F_net / 6 pi mu a lambda), 15 % (the fluid's lag included){}",
+                        "free approach at CI/tau_p = {:.0}, gap/a = {gap}: v / (F_net / 6 pi mu a lambda){}",
                         run.ci_over_tau,
                         run.stopped
                             .as_ref()
@@ -805,7 +830,7 @@ pub fn d5_lubrication() -> Vec<Check> {
                     ),
                     1.0,
                     run.ratio_at(gap),
-                    Tolerance::Relative(0.15),
+                    Tolerance::Relative(0.10),
                 ));
             }
         }
@@ -814,7 +839,7 @@ pub fn d5_lubrication() -> Vec<Check> {
             format!("free approach: run failed: {e}"),
             1.0,
             f64::NAN,
-            Tolerance::Relative(0.15),
+            Tolerance::Relative(0.10),
         )),
     }
     v
