@@ -9,12 +9,13 @@
 use dem_bonds::error::DemError;
 use dem_bonds::material::RodMaterial;
 use dem_bonds::neighbor::NeighborList;
-use dem_bonds::rod::{Centreline, FreeSphereSpec, RodSpec};
+use dem_bonds::rod::FreeSphereSpec;
 use dem_bonds::spheres::SphereId;
 use dem_bonds::system::{DemConfig, DemSystem};
 use geometry::{Geometry, Shape, Wall};
 use glam::DVec3;
 use std::time::Instant;
+use validation::bonds::rod_spec;
 
 /// Sphere radius of the anchor deck (m).
 pub const DECK_RADIUS: f64 = 0.0015;
@@ -222,18 +223,14 @@ pub fn rods_system(n_rods: usize, per_rod: usize) -> Result<DemSystem, DemError>
         } else {
             (DVec3::new(across, along, z), DVec3::Y)
         };
-        rods.push(RodSpec {
-            material: 0,
-            radius: r,
-            centreline: Centreline::Straight {
-                start,
-                direction,
-                spheres: per_rod,
-            },
-            velocity: DVec3::ZERO,
-            angular_velocity: DVec3::ZERO,
-            clamped: Vec::new(),
-        });
+        rods.push(rod_spec(
+            r,
+            start,
+            direction,
+            per_rod,
+            DVec3::ZERO,
+            Vec::new(),
+        ));
     }
     let layers = n_rods.div_ceil(per_layer);
     let config = DemConfig {

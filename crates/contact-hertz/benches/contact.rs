@@ -13,22 +13,26 @@ fn bench(c: &mut Criterion) {
     let coef = PairCoefficients::new(&m, &m);
     let (r, mass) = (1.5e-3, 3.5e-5);
     let xj = DVec3::new(2.0 * r - 2e-6, 1e-5, -2e-5);
+    // The pair's kinematics with sphere i moving at `v`, spinning at `w` (sphere j at rest).
+    let kin = |v: DVec3, w: DVec3| {
+        ContactKinematics::sphere_sphere(
+            black_box(DVec3::ZERO),
+            black_box(xj),
+            r,
+            r,
+            mass,
+            mass,
+            black_box(v),
+            DVec3::ZERO,
+            black_box(w),
+            DVec3::ZERO,
+        )
+        .unwrap()
+    };
     c.bench_function("sphere_sphere + contact_force (sticking, CDT)", |b| {
         let mut h = TangentialHistory::default();
         b.iter(|| {
-            let k = ContactKinematics::sphere_sphere(
-                black_box(DVec3::ZERO),
-                black_box(xj),
-                r,
-                r,
-                mass,
-                mass,
-                black_box(DVec3::new(1e-3, 0.0, 0.0)),
-                DVec3::ZERO,
-                black_box(DVec3::new(0.0, 1.0, 0.0)),
-                DVec3::ZERO,
-            )
-            .unwrap();
+            let k = kin(DVec3::new(1e-3, 0.0, 0.0), DVec3::new(0.0, 1.0, 0.0));
             let f = contact_force(&coef, &k, &mut h, 1e-5);
             h.shear *= 0.5; // keep the spring below the cap
             f
@@ -37,19 +41,7 @@ fn bench(c: &mut Criterion) {
     c.bench_function("sphere_sphere + contact_force (sliding, CDT)", |b| {
         let mut h = TangentialHistory::default();
         b.iter(|| {
-            let k = ContactKinematics::sphere_sphere(
-                black_box(DVec3::ZERO),
-                black_box(xj),
-                r,
-                r,
-                mass,
-                mass,
-                black_box(DVec3::new(0.5, 0.0, 0.2)),
-                DVec3::ZERO,
-                black_box(DVec3::new(0.0, 50.0, 0.0)),
-                DVec3::ZERO,
-            )
-            .unwrap();
+            let k = kin(DVec3::new(0.5, 0.0, 0.2), DVec3::new(0.0, 50.0, 0.0));
             contact_force(&coef, &k, &mut h, 1e-5)
         })
     });

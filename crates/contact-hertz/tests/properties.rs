@@ -420,31 +420,14 @@ fn kinematics_constructors() {
     assert!((k.m_eff - 0.75).abs() < 1e-15);
     assert!((k.lever_i - 0.95e-3).abs() < 1e-15 && (k.lever_j - 1.95e-3).abs() < 1e-15);
     assert!(!k.is_wall());
-    let apart = ContactKinematics::sphere_sphere(
-        DVec3::ZERO,
-        DVec3::new(3.1e-3, 0.0, 0.0),
-        r1,
-        r2,
-        1.0,
-        1.0,
-        DVec3::ZERO,
-        DVec3::ZERO,
-        DVec3::ZERO,
-        DVec3::ZERO,
-    );
+    // Two unit-mass spheres of radii r1, r2 at rest at xi, xj.
+    let at_rest = |xi: DVec3, xj: DVec3| {
+        let z = DVec3::ZERO;
+        ContactKinematics::sphere_sphere(xi, xj, r1, r2, 1.0, 1.0, z, z, z, z)
+    };
+    let apart = at_rest(DVec3::ZERO, DVec3::new(3.1e-3, 0.0, 0.0));
     assert!(apart.is_none());
-    let same = ContactKinematics::sphere_sphere(
-        DVec3::ONE,
-        DVec3::ONE,
-        r1,
-        r2,
-        1.0,
-        1.0,
-        DVec3::ZERO,
-        DVec3::ZERO,
-        DVec3::ZERO,
-        DVec3::ZERO,
-    );
+    let same = at_rest(DVec3::ONE, DVec3::ONE);
     assert!(same.is_none(), "coincident centres have no normal");
     let sc = SurfaceContact {
         feature: 3,

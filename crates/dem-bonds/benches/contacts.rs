@@ -3,10 +3,12 @@
 //! `ContactModel::accumulate` with its neighbour rebuilds): sphere-steps per second, 1 and 2
 //! threads.
 
-use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
 
 use bench_cases::dem;
+
+mod common;
 
 const STEPS: u64 = 50;
 
@@ -39,29 +41,12 @@ fn contacts(c: &mut Criterion) {
         st.max_overlap_ratio
     );
     let n = s.len() as u64;
-    let mut grp = c.benchmark_group("contacts_settled_deck");
-    grp.sample_size(20);
-    grp.throughput(Throughput::Elements(n * STEPS));
-    for threads in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("pool");
-        grp.bench_function(BenchmarkId::new("threads", threads), |b| {
-            b.iter_batched_ref(
-                || (model.clone(), s.clone()),
-                |(m, sp)| {
-                    pool.install(|| {
-                        for _ in 0..STEPS {
-                            dem::contact_only_step(m, sp, dem::DECK_DT, g);
-                        }
-                    })
-                },
-                BatchSize::LargeInput,
-            )
-        });
-    }
-    grp.finish();
+    let state = (model, s);
+    common::per_pool_size(c, "contacts_settled_deck", n * STEPS, &state, |(m, sp)| {
+        for _ in 0..STEPS {
+            dem::contact_only_step(m, sp, dem::DECK_DT, g);
+        }
+    });
 }
 
 criterion_group!(benches, contacts);

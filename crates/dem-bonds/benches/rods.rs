@@ -2,9 +2,11 @@
 //! an open box under gravity, with contacts: sphere-steps per second on rayon pools of 1 and 2
 //! threads (DESIGN §6). Measured after `WARMUP` steps, when the layers are in contact.
 
-use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group, criterion_main};
 
 use bench_cases::dem;
+
+mod common;
 
 const STEPS: u64 = 50;
 const WARMUP: u64 = 2000;
@@ -23,23 +25,9 @@ fn rods(c: &mut Criterion) {
         st.wall_contacts
     );
     let n = sys.spheres().len() as u64;
-    let mut grp = c.benchmark_group("rods");
-    grp.sample_size(20);
-    grp.throughput(Throughput::Elements(n * STEPS));
-    for threads in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("pool");
-        grp.bench_function(BenchmarkId::new("threads", threads), |b| {
-            b.iter_batched_ref(
-                || sys.clone(),
-                |s| pool.install(|| s.advance(STEPS).expect("step")),
-                BatchSize::LargeInput,
-            )
-        });
-    }
-    grp.finish();
+    common::per_pool_size(c, "rods", n * STEPS, &sys, |s| {
+        s.advance(STEPS).expect("step");
+    });
 }
 
 criterion_group!(benches, rods);

@@ -6,9 +6,11 @@
 //! `RODFLOW_SETTLE_STEPS` overrides): `DemSystem` has no state restore yet, so the settled state
 //! cannot be cached across runs (the contact-only `contacts` bench caches its own).
 
-use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group, criterion_main};
 
 use bench_cases::dem;
+
+mod common;
 
 const STEPS: u64 = 50;
 
@@ -29,23 +31,9 @@ fn settle(c: &mut Criterion) {
         sys.energy().kinetic()
     );
     let n = sys.spheres().len() as u64;
-    let mut grp = c.benchmark_group("settle");
-    grp.sample_size(20);
-    grp.throughput(Throughput::Elements(n * STEPS));
-    for threads in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("pool");
-        grp.bench_function(BenchmarkId::new("threads", threads), |b| {
-            b.iter_batched_ref(
-                || sys.clone(),
-                |s| pool.install(|| s.advance(STEPS).expect("step")),
-                BatchSize::LargeInput,
-            )
-        });
-    }
-    grp.finish();
+    common::per_pool_size(c, "settle", n * STEPS, &sys, |s| {
+        s.advance(STEPS).expect("step");
+    });
 }
 
 criterion_group!(benches, settle);

@@ -4,8 +4,9 @@
 //! neighbour list mid-step; no contact history may be advanced twice).
 
 use bench_cases::dem::{DECK_RADIUS, deck_config, rods_material};
-use dem_bonds::{BondBreakage, Centreline, DemSystem, RodSpec};
+use dem_bonds::{BondBreakage, DemSystem};
 use glam::DVec3;
+use validation::bonds::rod_spec;
 
 fn falling_rods() -> DemSystem {
     let r = DECK_RADIUS;
@@ -27,18 +28,8 @@ fn falling_rods() -> DemSystem {
         } else {
             (DVec3::new(across, along, z), DVec3::Y)
         };
-        rods.push(RodSpec {
-            material: 0,
-            radius: r,
-            centreline: Centreline::Straight {
-                start,
-                direction,
-                spheres: per_rod,
-            },
-            velocity: DVec3::new(0.0, 0.0, -1.0),
-            angular_velocity: DVec3::ZERO,
-            clamped: Vec::new(),
-        });
+        let velocity = DVec3::new(0.0, 0.0, -1.0);
+        rods.push(rod_spec(r, start, direction, per_rod, velocity, Vec::new()));
     }
     DemSystem::new(deck_config(), vec![m], &rods, &[]).expect("falling rods")
 }

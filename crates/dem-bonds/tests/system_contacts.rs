@@ -1,9 +1,10 @@
 //! The DEM system with D2's contact model: a rod dropped onto a plate comes to rest at the
 //! Hertz rest height, and bonded neighbours never contact each other.
 
-use dem_bonds::{Centreline, DemConfig, DemSystem, RodMaterial, RodSpec, estimate_time_step};
+use dem_bonds::{DemConfig, DemSystem, RodMaterial, estimate_time_step};
 use geometry::{Geometry, Shape, Wall};
 use glam::DVec3;
+use validation::bonds::rod_spec;
 use validation::{Check, Tolerance, assert_checks};
 
 const R: f64 = 1e-3;
@@ -63,18 +64,7 @@ fn rod_dropped_on_a_plate_comes_to_rest_at_the_hertz_height() {
     let n = 10;
     let start = DVec3::new(-0.009, 0.0, R + 0.005);
     let dir = DVec3::new(2.0 * R * (n - 1) as f64, 0.0, -0.001).normalize();
-    let rods = [RodSpec {
-        material: 0,
-        radius: R,
-        centreline: Centreline::Straight {
-            start,
-            direction: dir,
-            spheres: n,
-        },
-        velocity: DVec3::ZERO,
-        angular_velocity: DVec3::ZERO,
-        clamped: vec![],
-    }];
+    let rods = [rod_spec(R, start, dir, n, DVec3::ZERO, vec![])];
     let g = 9.81;
     let report = estimate_time_step(&[material()], &rods, &[]).unwrap();
     let dt = 0.9 * report.limit;
@@ -149,18 +139,8 @@ fn rod_dropped_on_a_plate_comes_to_rest_at_the_hertz_height() {
 #[test]
 fn compressed_rod_has_no_contacts_between_bonded_neighbours() {
     let n = 6;
-    let rods = [RodSpec {
-        material: 0,
-        radius: R,
-        centreline: Centreline::Straight {
-            start: DVec3::new(0.0, 0.0, 0.01),
-            direction: DVec3::X,
-            spheres: n,
-        },
-        velocity: DVec3::ZERO,
-        angular_velocity: DVec3::ZERO,
-        clamped: vec![0],
-    }];
+    let start = DVec3::new(0.0, 0.0, 0.01);
+    let rods = [rod_spec(R, start, DVec3::X, n, DVec3::ZERO, vec![0])];
     let report = estimate_time_step(&[material()], &rods, &[]).unwrap();
     let mut sys = DemSystem::new(
         plate_config(0.9 * report.limit, DVec3::ZERO),

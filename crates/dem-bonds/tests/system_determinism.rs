@@ -1,27 +1,16 @@
 //! Determinism of the full system (bonds + contacts + walls + gravity): bitwise identical
 //! trajectories for 1 and 2 rayon threads, and for a permuted sphere storage.
 
-use dem_bonds::{Centreline, DemConfig, DemSystem, RodMaterial, RodSpec, estimate_time_step};
+use dem_bonds::{DemConfig, DemSystem, RodMaterial, RodSpec, estimate_time_step};
 use geometry::{FreeSide, Geometry, Shape, Wall};
 use glam::DVec3;
+use validation::bonds::rod_spec;
 
 const R: f64 = 1e-3;
 
+/// The rod material of the pile (the same as the end-to-end determinism case X5).
 fn material() -> RodMaterial {
-    RodMaterial {
-        bond_youngs_modulus: 1e7,
-        poisson_ratio: 0.3,
-        density: 2500.0,
-        bond_damping: 0.1,
-        contact: contact_hertz::Material {
-            youngs_modulus: 1e7,
-            poisson_ratio: 0.3,
-            restitution: 0.5,
-            friction: 0.5,
-            rolling_friction: 0.05,
-        },
-        breakage: None,
-    }
+    validation::cross::x5_determinism::material()
 }
 
 /// `layers` × 12 rods of 20 spheres in crossed layers just above each other and a plate,
@@ -40,17 +29,10 @@ fn pile(layers: usize) -> DemSystem {
             } else {
                 (DVec3::new(across, -0.5 * span, z), DVec3::Y)
             };
+            let velocity = DVec3::new(0.0, 0.0, -0.2);
             rods.push(RodSpec {
-                material: 0,
-                radius: R,
-                centreline: Centreline::Straight {
-                    start,
-                    direction: dir,
-                    spheres: n,
-                },
-                velocity: DVec3::new(0.0, 0.0, -0.2),
                 angular_velocity: DVec3::new(0.0, 0.0, if k % 2 == 0 { 3.0 } else { -3.0 }),
-                clamped: vec![],
+                ..rod_spec(R, start, dir, n, velocity, vec![])
             });
         }
     }

@@ -87,15 +87,9 @@ pub(crate) fn box_contacts(
                 }
             } else {
                 let (p, feature) = outside_closest();
-                let diff = q - p;
-                let d = diff.length();
-                if d < radius {
-                    f(SurfaceContact {
-                        feature,
-                        normal: diff / d,
-                        distance: d,
-                        point: p,
-                    });
+                let c = SurfaceContact::towards_centre(feature, p, q);
+                if c.distance < radius {
+                    f(c);
                 }
             }
         }
@@ -124,14 +118,7 @@ pub(crate) fn box_contacts(
             } else {
                 // Centre has left the container: one contact, pointing back inside.
                 let (p, feature) = outside_closest();
-                let diff = p - q;
-                let d = diff.length();
-                f(SurfaceContact {
-                    feature,
-                    normal: diff / d,
-                    distance: -d,
-                    point: p,
-                });
+                f(SurfaceContact::crossed(feature, p, q));
             }
         }
     }

@@ -128,14 +128,7 @@ pub(crate) fn cylinder_contacts(
                     }
                 } else {
                     let (p, feature) = outer_closest();
-                    let diff = q - p;
-                    let d = diff.length();
-                    SurfaceContact {
-                        feature,
-                        normal: diff / d,
-                        distance: d,
-                        point: p,
-                    }
+                    SurfaceContact::towards_centre(feature, p, q)
                 };
                 f(c);
             }
@@ -170,14 +163,7 @@ pub(crate) fn cylinder_contacts(
                 }
             } else {
                 let (p, feature) = outer_closest();
-                let diff = p - q;
-                let d = diff.length();
-                f(SurfaceContact {
-                    feature,
-                    normal: diff / d,
-                    distance: -d,
-                    point: p,
-                });
+                f(SurfaceContact::crossed(feature, p, q));
             }
         }
     }

@@ -218,14 +218,7 @@ fn inside_contact(
                 0
             };
             let p = p2.extend(q.z.clamp(z_min, z_max));
-            let diff = p - q;
-            let d = diff.length();
-            SurfaceContact {
-                feature: pr.feature_id(h, vz),
-                normal: diff / d,
-                distance: -d,
-                point: p,
-            }
+            SurfaceContact::crossed(pr.feature_id(h, vz), p, q)
         }
     }
 }
@@ -345,15 +338,9 @@ fn cap_contacts(
             continue;
         }
         let p = (a + e * s).extend(zc);
-        let diff = q - p;
-        let d = diff.length();
-        if d < radius {
-            f(SurfaceContact {
-                feature: pr.feature_id(Some((false, i)), vz),
-                normal: diff / d,
-                distance: d,
-                point: p,
-            });
+        let c = SurfaceContact::towards_centre(pr.feature_id(Some((false, i)), vz), p, q);
+        if c.distance < radius {
+            f(c);
         }
     }
     for j in 0..n {
@@ -361,15 +348,9 @@ fn cap_contacts(
             continue;
         }
         let p = vtx(v, j).extend(zc);
-        let diff = q - p;
-        let d = diff.length();
-        if d < radius {
-            f(SurfaceContact {
-                feature: pr.feature_id(Some((true, j)), vz),
-                normal: diff / d,
-                distance: d,
-                point: p,
-            });
+        let c = SurfaceContact::towards_centre(pr.feature_id(Some((true, j)), vz), p, q);
+        if c.distance < radius {
+            f(c);
         }
     }
 }

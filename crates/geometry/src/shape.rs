@@ -96,6 +96,36 @@ pub struct SurfaceContact {
     pub point: DVec3,
 }
 
+impl SurfaceContact {
+    /// The contact of a centre `q` in free space with the point `p` of feature `feature`:
+    /// normal from `p` towards `q`, distance `|q − p|`.
+    #[inline]
+    pub(crate) fn towards_centre(feature: u32, p: DVec3, q: DVec3) -> Self {
+        let diff = q - p;
+        let d = diff.length();
+        Self {
+            feature,
+            normal: diff / d,
+            distance: d,
+            point: p,
+        }
+    }
+
+    /// The one contact of a centre `q` that has crossed the surface, with its nearest surface
+    /// point `p`: normal from `q` towards `p` (back to free space), distance `−|p − q|`.
+    #[inline]
+    pub(crate) fn crossed(feature: u32, p: DVec3, q: DVec3) -> Self {
+        let diff = p - q;
+        let d = diff.length();
+        Self {
+            feature,
+            normal: diff / d,
+            distance: -d,
+            point: p,
+        }
+    }
+}
+
 /// Combines a 2D (or radial) signed distance `a` and an axial signed distance `b` into the exact
 /// signed distance to the product set (both negative inside).
 #[inline]

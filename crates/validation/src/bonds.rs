@@ -86,17 +86,32 @@ pub fn material(beta: f64) -> RodMaterial {
 
 /// A straight rod of `n` spheres along +x from the origin, sphere 0 clamped if `clamp`.
 pub fn straight_rod(n: usize, clamp: bool) -> RodSpec {
+    let clamped = if clamp { vec![0] } else { vec![] };
+    rod_spec(RADIUS, DVec3::ZERO, DVec3::X, n, DVec3::ZERO, clamped)
+}
+
+/// A straight rod of material 0: `spheres` spheres of `radius` from `start` along `direction`,
+/// all moving at `velocity` without spin, the spheres `clamped` held (the rods of the B and X
+/// cases).
+pub fn rod_spec(
+    radius: f64,
+    start: DVec3,
+    direction: DVec3,
+    spheres: usize,
+    velocity: DVec3,
+    clamped: Vec<usize>,
+) -> RodSpec {
     RodSpec {
         material: 0,
-        radius: RADIUS,
+        radius,
         centreline: Centreline::Straight {
-            start: DVec3::ZERO,
-            direction: DVec3::X,
-            spheres: n,
+            start,
+            direction,
+            spheres,
         },
-        velocity: DVec3::ZERO,
+        velocity,
         angular_velocity: DVec3::ZERO,
-        clamped: if clamp { vec![0] } else { vec![] },
+        clamped,
     }
 }
 
@@ -238,7 +253,9 @@ pub fn relax(
     }
 }
 
-fn failed(case: &str, quantity: &str, reference: f64, e: &DemError) -> Vec<Check> {
+/// The single row reported when a case's run stops with an error: measured NaN, so it fails
+/// and the message carries the error.
+pub fn failed(case: &str, quantity: &str, reference: f64, e: &DemError) -> Vec<Check> {
     vec![Check::new(
         case,
         format!("{quantity} — run failed: {e}"),
@@ -249,10 +266,16 @@ fn failed(case: &str, quantity: &str, reference: f64, e: &DemError) -> Vec<Check
 }
 
 fn residual_check(case: &str, r: &Relaxation) -> Check {
+    residual_row(case, r, "F_ref")
+}
+
+/// The relaxation-residual row of a case: `max|F_net|/<scale>` at most 1e-7, infinite when the
+/// relaxation did not converge.
+pub fn residual_row(case: &str, r: &Relaxation, scale: &str) -> Check {
     Check::new(
         case,
         format!(
-            "relaxation residual max|F_net|/F_ref after {} steps ({})",
+            "relaxation residual max|F_net|/{scale} after {} steps ({})",
             r.steps,
             if r.converged {
                 "converged"

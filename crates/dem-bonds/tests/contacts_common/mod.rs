@@ -2,6 +2,7 @@
 
 #![allow(dead_code)]
 
+use bench_cases::dem::{SplitMix, deck_contact_material};
 use contact_hertz::Material;
 use dem_bonds::contacts::{ContactModel, ContactStats};
 use dem_bonds::spheres::{SphereId, Spheres};
@@ -12,12 +13,12 @@ use glam::{DQuat, DVec3};
 pub struct Rng(pub u64);
 
 impl Rng {
+    /// The next number (the bench decks' [`SplitMix`] sequence).
     pub fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        let mut g = SplitMix(self.0);
+        let x = g.next_f64();
+        self.0 = g.0;
+        x
     }
     pub fn vec(&mut self) -> DVec3 {
         DVec3::new(self.next(), self.next(), self.next())
@@ -27,13 +28,7 @@ impl Rng {
 /// The anchor deck's material (LIGGGHTS settle.in): E = 5 MPa, ν = 0.45, e = 0.3, μ = 0.5,
 /// μ_r = 0.1.
 pub fn deck_material() -> Material {
-    Material {
-        youngs_modulus: 5e6,
-        poisson_ratio: 0.45,
-        restitution: 0.3,
-        friction: 0.5,
-        rolling_friction: 0.1,
-    }
+    deck_contact_material()
 }
 
 /// A stiffer second material for mixed-material packs.

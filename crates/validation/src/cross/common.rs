@@ -2,10 +2,12 @@
 //! wall, the lumped-chain beam references, the total contact force on the spheres and a
 //! failure row for a run that errors.
 
-use crate::bonds::discrete_cantilever;
-use crate::{Check, Tolerance};
-use dem_bonds::{DemError, DemSystem};
+use crate::bonds::{discrete_cantilever, rod_spec};
+use dem_bonds::{DemConfig, DemError, DemSystem, RodMaterial, estimate_time_step};
+use geometry::Geometry;
 use glam::DVec3;
+
+pub use crate::bonds::failed;
 
 /// Standard gravity (m/s²).
 pub const G: f64 = 9.81;
@@ -99,14 +101,73 @@ pub fn discrete_propped_reaction(l: f64, k_bending: f64, k_shear: f64, loads: &[
     y[n] / yu[n]
 }
 
-/// The single row reported when a case's run stops with an error: measured NaN, so it fails
-/// and the message carries the error.
-pub fn failed(case: &str, quantity: &str, reference: f64, e: &DemError) -> Vec<Check> {
-    vec![Check::new(
-        case,
-        format!("{quantity} — run failed: {e}"),
-        reference,
-        f64::NAN,
-        Tolerance::Relative(0.0),
-    )]
+/// The frictionless contact material of the X1 and X3 rods and walls (E = 10 MPa, ν = 0.3,
+/// e = 0.5).
+pub fn frictionless_contact() -> contact_hertz::Material {
+    contact_hertz::Material {
+        youngs_modulus: 1e7,
+        poisson_ratio: 0.3,
+        restitution: 0.5,
+        friction: 0.0,
+        rolling_friction: 0.0,
+    }
+}
+
+/// Span `L = (N − 1) l_b` of a straight chain of `spheres` spheres of `radius` (m).
+pub fn chain_span(spheres: usize, radius: f64) -> f64 {
+    (spheres - 1) as f64 * 2.0 * radius
+}
+
+/// Own-weight load per length `q = m_p g / l_b` of a rod of spheres of `radius` and `density`
+/// (N/m).
+pub fn weight_per_length(radius: f64, density: f64) -> f64 {
+    sphere_mass(radius, density) * G / (2.0 * radius)
+}
+
+/// The X1 / X3 beam material: bond modulus `modulus`, ν = 0.3, β = 0.3, `density`, the
+/// [`frictionless_contact`].
+pub fn beam_material(modulus: f64, density: f64) -> RodMaterial {
+    RodMaterial {
+        bond_youngs_modulus: modulus,
+        poisson_ratio: 0.3,
+        density,
+        bond_damping: 0.3,
+        contact: frictionless_contact(),
+        breakage: None,
+    }
+}
+
+/// The X1 / X3 system: a rod of `material` (`spheres` of `radius`, the spheres `clamped` held)
+/// at rest along x from `(0, 0, radius)`, under gravity, on `walls` of the rod's contact
+/// material, Δt = 0.9 × the reported limit.
+pub fn beam_on_walls(
+    material: RodMaterial,
+    spheres: usize,
+    radius: f64,
+    clamped: Vec<usize>,
+    walls: Geometry,
+) -> Result<DemSystem, DemError> {
+    let start = DVec3::new(0.0, 0.0, radius);
+    let rods = [rod_spec(
+        radius,
+        start,
+        DVec3::X,
+        spheres,
+        DVec3::ZERO,
+        clamped,
+    )];
+    let report = estimate_time_step(&[material], &rods, &[])?;
+    let config = DemConfig {
+        domain_min: DVec3::new(-0.01, -0.01, -0.01),
+        domain_max: DVec3::new(chain_span(spheres, radius) + 0.01, 0.01, 0.01),
+        gravity: DVec3::new(0.0, 0.0, -G),
+        dt: 0.9 * report.limit,
+        allow_unstable_dt: false,
+        skin: 0.4 * radius,
+        walls,
+        wall_material: material.contact,
+        contacts: true,
+        max_speed: None,
+    };
+    DemSystem::new(config, vec![material], &rods, &[])
 }

@@ -38,16 +38,15 @@
 //! −4.8e-4) and 2.99987e-4 m (chain, −4.4e-4); support forces +1.1e-6 from N m_p g / 2;
 //! residual 3.4e-9.
 
-use crate::bonds::{Relaxation, relax};
+use crate::bonds::{Relaxation, relax, residual_row};
 use crate::{Check, Tolerance};
-use dem_bonds::{
-    Centreline, DemConfig, DemError, DemSystem, RodMaterial, RodSpec, estimate_time_step,
-};
+use dem_bonds::{DemError, DemSystem, RodMaterial};
 use geometry::{FreeSide, Geometry, Shape, Wall};
 use glam::DVec3;
 
 use crate::cross::common::{
-    G, area_moment, discrete_simply_supported, failed, hertz_force, sphere_mass,
+    G, area_moment, beam_material, beam_on_walls, chain_span, discrete_simply_supported, failed,
+    frictionless_contact, hertz_force, sphere_mass, weight_per_length,
 };
 
 /// Case name.
@@ -63,25 +62,14 @@ pub const POST_RADIUS: f64 = 2e-3;
 /// Target midspan sag over span δ/L.
 pub const SAG_RATIO: f64 = 0.01;
 
-/// Frictionless contact material of the rod and the posts (E = 10 MPa, ν = 0.3, e = 0.5).
-pub fn contact() -> contact_hertz::Material {
-    contact_hertz::Material {
-        youngs_modulus: 1e7,
-        poisson_ratio: 0.3,
-        restitution: 0.5,
-        friction: 0.0,
-        rolling_friction: 0.0,
-    }
-}
-
 /// Span L = (N − 1) l_b (m).
 pub fn span() -> f64 {
-    (SPHERES - 1) as f64 * 2.0 * RADIUS
+    chain_span(SPHERES, RADIUS)
 }
 
 /// Load per length q = m_p g / l_b (N/m).
 pub fn load_per_length() -> f64 {
-    sphere_mass(RADIUS, DENSITY) * G / (2.0 * RADIUS)
+    weight_per_length(RADIUS, DENSITY)
 }
 
 /// Bond modulus giving 5 q L⁴ / (384 E I) = [`SAG_RATIO`] L.
@@ -91,14 +79,7 @@ pub fn bond_modulus() -> f64 {
 
 /// The rod material (β = 0.3).
 pub fn material() -> RodMaterial {
-    RodMaterial {
-        bond_youngs_modulus: bond_modulus(),
-        poisson_ratio: 0.3,
-        density: DENSITY,
-        bond_damping: 0.3,
-        contact: contact(),
-        breakage: None,
-    }
+    beam_material(bond_modulus(), DENSITY)
 }
 
 /// The two posts: axes along y under spheres 0 and n, tops at z = 0.
@@ -121,32 +102,7 @@ pub fn posts() -> Geometry {
 
 /// The system: the rod touching both posts at rest, Δt = 0.9 × the reported limit.
 pub fn build() -> Result<DemSystem, DemError> {
-    let rods = [RodSpec {
-        material: 0,
-        radius: RADIUS,
-        centreline: Centreline::Straight {
-            start: DVec3::new(0.0, 0.0, RADIUS),
-            direction: DVec3::X,
-            spheres: SPHERES,
-        },
-        velocity: DVec3::ZERO,
-        angular_velocity: DVec3::ZERO,
-        clamped: vec![],
-    }];
-    let report = estimate_time_step(&[material()], &rods, &[])?;
-    let config = DemConfig {
-        domain_min: DVec3::new(-0.01, -0.01, -0.01),
-        domain_max: DVec3::new(span() + 0.01, 0.01, 0.01),
-        gravity: DVec3::new(0.0, 0.0, -G),
-        dt: 0.9 * report.limit,
-        allow_unstable_dt: false,
-        skin: 0.4 * RADIUS,
-        walls: posts(),
-        wall_material: contact(),
-        contacts: true,
-        max_speed: None,
-    };
-    DemSystem::new(config, vec![material()], &rods, &[])
+    beam_on_walls(material(), SPHERES, RADIUS, vec![], posts())
 }
 
 /// Midspan sag relative to the two support spheres (m), positive downwards.
@@ -180,7 +136,8 @@ pub fn x1_rod_on_two_posts() -> Vec<Check> {
     let p = &sys.bonds()[0].params;
     let y = discrete_simply_supported(l, p.k_bending, p.k_shear, &vec![m * G; SPHERES]);
     let discrete = y[(SPHERES - 1) / 2];
-    let e_star = contact_hertz::effective_youngs_modulus(&contact(), &contact());
+    let e_star =
+        contact_hertz::effective_youngs_modulus(&frictionless_contact(), &frictionless_contact());
     let walls = &sys.config().walls;
     let mut out = vec![
         Check::new(
@@ -210,24 +167,6 @@ pub fn x1_rod_on_two_posts() -> Vec<Check> {
             Tolerance::Relative(1e-4),
         ));
     }
-    out.push(Check::new(
-        CASE,
-        format!(
-            "relaxation residual max|F_net|/(m g) after {} steps ({})",
-            relaxation.steps,
-            if relaxation.converged {
-                "converged"
-            } else {
-                "NOT converged"
-            }
-        ),
-        1e-7,
-        if relaxation.converged {
-            relaxation.residual
-        } else {
-            f64::INFINITY
-        },
-        Tolerance::AtMost,
-    ));
+    out.push(residual_row(CASE, &relaxation, "(m g)"));
     out
 }

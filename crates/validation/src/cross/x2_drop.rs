@@ -29,10 +29,9 @@
 //! 4e-6 without; mean overlap −1.0e-5; kinetic / released energy 6e-27 (the rod is at rest to
 //! round-off).
 
+use crate::bonds::rod_spec;
 use crate::{Check, Tolerance};
-use dem_bonds::{
-    Centreline, DemConfig, DemError, DemSystem, RodMaterial, RodSpec, estimate_time_step,
-};
+use dem_bonds::{DemConfig, DemError, DemSystem, RodMaterial, estimate_time_step};
 use geometry::{Geometry, Shape, Wall};
 use glam::DVec3;
 
@@ -86,18 +85,16 @@ pub fn material(friction: f64) -> RodMaterial {
 /// The tilted rod above the plane (low end 1 mm above it, high end `rise` higher).
 pub fn build(friction: f64, rise: f64) -> Result<DemSystem, DemError> {
     let length = 2.0 * RADIUS * (SPHERES - 1) as f64;
-    let rods = [RodSpec {
-        material: 0,
-        radius: RADIUS,
-        centreline: Centreline::Straight {
-            start: DVec3::new(-0.5 * length, 0.0, RADIUS + 1e-3),
-            direction: DVec3::new(length, 0.0, rise),
-            spheres: SPHERES,
-        },
-        velocity: DVec3::ZERO,
-        angular_velocity: DVec3::ZERO,
-        clamped: vec![],
-    }];
+    let start = DVec3::new(-0.5 * length, 0.0, RADIUS + 1e-3);
+    let direction = DVec3::new(length, 0.0, rise);
+    let rods = [rod_spec(
+        RADIUS,
+        start,
+        direction,
+        SPHERES,
+        DVec3::ZERO,
+        vec![],
+    )];
     let report = estimate_time_step(&[material(friction)], &rods, &[])?;
     let config = DemConfig {
         domain_min: DVec3::new(-0.05, -0.05, -0.01),

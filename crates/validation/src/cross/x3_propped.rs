@@ -35,17 +35,15 @@
 //! +8.1e-4) and 4.93581e-5 N (chain, −1.6e-4); Hertz of the overlap 7e-12 from it; horizontal
 //! wall force exactly 0; one wall contact; residual 1.5e-9.
 
-use crate::bonds::{Relaxation, relax};
+use crate::bonds::{Relaxation, relax, residual_row};
 use crate::{Check, Tolerance};
-use dem_bonds::{
-    Centreline, DemConfig, DemError, DemSystem, RodMaterial, RodSpec, estimate_time_step,
-};
+use dem_bonds::{DemError, DemSystem, RodMaterial};
 use geometry::{FreeSide, Geometry, Shape, Wall};
 use glam::DVec3;
 
 use crate::cross::common::{
-    G, area_moment, discrete_propped_reaction, failed, hertz_force, sphere_mass,
-    wall_force_resultant,
+    G, area_moment, beam_material, beam_on_walls, chain_span, discrete_propped_reaction, failed,
+    frictionless_contact, hertz_force, sphere_mass, wall_force_resultant, weight_per_length,
 };
 
 /// Case name.
@@ -59,25 +57,14 @@ pub const DENSITY: f64 = 1200.0;
 /// Largest deflection over span.
 pub const DEFLECTION_RATIO: f64 = 0.005;
 
-/// Frictionless contact material of the rod and the block (E = 10 MPa, ν = 0.3, e = 0.5).
-pub fn contact() -> contact_hertz::Material {
-    contact_hertz::Material {
-        youngs_modulus: 1e7,
-        poisson_ratio: 0.3,
-        restitution: 0.5,
-        friction: 0.0,
-        rolling_friction: 0.0,
-    }
-}
-
 /// Span L = (N − 1) l_b (m).
 pub fn span() -> f64 {
-    (SPHERES - 1) as f64 * 2.0 * RADIUS
+    chain_span(SPHERES, RADIUS)
 }
 
 /// Load per length q = m_p g / l_b (N/m).
 pub fn load_per_length() -> f64 {
-    sphere_mass(RADIUS, DENSITY) * G / (2.0 * RADIUS)
+    weight_per_length(RADIUS, DENSITY)
 }
 
 /// Bond modulus giving q L⁴ / (185 E I) = [`DEFLECTION_RATIO`] L.
@@ -87,14 +74,7 @@ pub fn bond_modulus() -> f64 {
 
 /// The rod material (β = 0.3).
 pub fn material() -> RodMaterial {
-    RodMaterial {
-        bond_youngs_modulus: bond_modulus(),
-        poisson_ratio: 0.3,
-        density: DENSITY,
-        bond_damping: 0.3,
-        contact: contact(),
-        breakage: None,
-    }
+    beam_material(bond_modulus(), DENSITY)
 }
 
 /// The block under the tip: top face at z = 0.
@@ -114,32 +94,7 @@ pub fn block() -> Geometry {
 
 /// The system: rod clamped at sphere 0, tip touching the block, Δt = 0.9 × the limit.
 pub fn build() -> Result<DemSystem, DemError> {
-    let rods = [RodSpec {
-        material: 0,
-        radius: RADIUS,
-        centreline: Centreline::Straight {
-            start: DVec3::new(0.0, 0.0, RADIUS),
-            direction: DVec3::X,
-            spheres: SPHERES,
-        },
-        velocity: DVec3::ZERO,
-        angular_velocity: DVec3::ZERO,
-        clamped: vec![0],
-    }];
-    let report = estimate_time_step(&[material()], &rods, &[])?;
-    let config = DemConfig {
-        domain_min: DVec3::new(-0.01, -0.01, -0.01),
-        domain_max: DVec3::new(span() + 0.01, 0.01, 0.01),
-        gravity: DVec3::new(0.0, 0.0, -G),
-        dt: 0.9 * report.limit,
-        allow_unstable_dt: false,
-        skin: 0.4 * RADIUS,
-        walls: block(),
-        wall_material: contact(),
-        contacts: true,
-        max_speed: None,
-    };
-    DemSystem::new(config, vec![material()], &rods, &[])
+    beam_on_walls(material(), SPHERES, RADIUS, vec![0], block())
 }
 
 /// Runs the relaxation (measured quantity: the wall force resultant's z component).
@@ -178,7 +133,8 @@ pub fn x3_propped_cantilever() -> Vec<Check> {
     let discrete = discrete_propped_reaction(l, p.k_bending, p.k_shear, &loads);
     let tip = sys.spheres().position[sys.index_of((SPHERES - 1) as u64).unwrap_or(SPHERES - 1)];
     let overlap = RADIUS - sys.config().walls.signed_distance(tip);
-    let e_star = contact_hertz::effective_youngs_modulus(&contact(), &contact());
+    let e_star =
+        contact_hertz::effective_youngs_modulus(&frictionless_contact(), &frictionless_contact());
     let resultant = wall_force_resultant(&sys);
     let stats = sys.contact_stats().unwrap_or_default();
     vec![
@@ -217,24 +173,6 @@ pub fn x3_propped_cantilever() -> Vec<Check> {
             stats.wall_contacts as f64,
             Tolerance::Absolute(0.0),
         ),
-        Check::new(
-            CASE,
-            format!(
-                "relaxation residual max|F_net|/(m g) after {} steps ({})",
-                relaxation.steps,
-                if relaxation.converged {
-                    "converged"
-                } else {
-                    "NOT converged"
-                }
-            ),
-            1e-7,
-            if relaxation.converged {
-                relaxation.residual
-            } else {
-                f64::INFINITY
-            },
-            Tolerance::AtMost,
-        ),
+        residual_row(CASE, &relaxation, "(m g)"),
     ]
 }

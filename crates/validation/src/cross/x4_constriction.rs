@@ -34,10 +34,9 @@
 //! |P_y|/(M v) 4e-13, energy ratio 0.709; along, last sphere at 110.0 µm (> 105 µm), no wall
 //! contact, tooth clearance ≥ 8.6 µm, P_x conserved to 4e-15.
 
+use crate::bonds::rod_spec;
 use crate::{Check, Tolerance};
-use dem_bonds::{
-    Centreline, DemConfig, DemError, DemSystem, RodMaterial, RodSpec, estimate_time_step,
-};
+use dem_bonds::{DemConfig, DemError, DemSystem, RodMaterial, RodSpec, estimate_time_step};
 use geometry::{ConstrictionSpec, Geometry};
 use glam::DVec3;
 
@@ -185,6 +184,15 @@ fn throw(mut sys: DemSystem, duration: f64) -> Result<Throw, DemError> {
     Ok(t)
 }
 
+/// The constricted channel of `s` (a geometry error as the config field `walls`).
+fn channel_walls(s: &ConstrictionSpec) -> Result<Geometry, DemError> {
+    Geometry::constricted_channel(s).map_err(|e| DemError::InvalidConfig {
+        field: "walls".into(),
+        value: "constricted_channel".into(),
+        reason: e.to_string(),
+    })
+}
+
 /// The rod thrown across the throat (along y, centred), run for 20 µs.
 pub fn run_across() -> Result<Throw, DemError> {
     let (xb, _) = throat();
@@ -193,24 +201,10 @@ pub fn run_across() -> Result<Throw, DemError> {
     // The ramp meets y = ±half at x = x_b − (half − throat_width/2) (45°); the end spheres
     // touch it when their centres are √2 r_p upstream of that point.
     let x_touch = xb - (half - 0.5 * s.throat_width) - std::f64::consts::SQRT_2 * RADIUS;
-    let rod = RodSpec {
-        material: 0,
-        radius: RADIUS,
-        centreline: Centreline::Straight {
-            start: DVec3::new(x_touch - 0.5e-6, -half, 0.5 * s.height),
-            direction: DVec3::Y,
-            spheres: SPHERES,
-        },
-        velocity: DVec3::new(SPEED_ACROSS, 0.0, 0.0),
-        angular_velocity: DVec3::ZERO,
-        clamped: vec![],
-    };
-    let walls = Geometry::constricted_channel(&s).map_err(|e| DemError::InvalidConfig {
-        field: "walls".into(),
-        value: "constricted_channel".into(),
-        reason: e.to_string(),
-    })?;
-    throw(system(rod, walls)?, 20e-6)
+    let start = DVec3::new(x_touch - 0.5e-6, -half, 0.5 * s.height);
+    let velocity = DVec3::new(SPEED_ACROSS, 0.0, 0.0);
+    let rod = rod_spec(RADIUS, start, DVec3::Y, SPHERES, velocity, vec![]);
+    throw(system(rod, channel_walls(&s)?)?, 20e-6)
 }
 
 /// The rod thrown along the throat (along x, centred) with a superposed vibration, run until
@@ -220,24 +214,10 @@ pub fn run_along() -> Result<Throw, DemError> {
     let s = spec();
     let length = 2.0 * RADIUS * (SPHERES - 1) as f64;
     let front = xb - s.taper_length - 1e-6;
-    let rod = RodSpec {
-        material: 0,
-        radius: RADIUS,
-        centreline: Centreline::Straight {
-            start: DVec3::new(front - length, 0.0, 0.5 * s.height),
-            direction: DVec3::X,
-            spheres: SPHERES,
-        },
-        velocity: DVec3::new(SPEED_ALONG, 0.0, 0.0),
-        angular_velocity: DVec3::ZERO,
-        clamped: vec![],
-    };
-    let walls = Geometry::constricted_channel(&s).map_err(|e| DemError::InvalidConfig {
-        field: "walls".into(),
-        value: "constricted_channel".into(),
-        reason: e.to_string(),
-    })?;
-    let mut sys = system(rod, walls)?;
+    let start = DVec3::new(front - length, 0.0, 0.5 * s.height);
+    let velocity = DVec3::new(SPEED_ALONG, 0.0, 0.0);
+    let rod = rod_spec(RADIUS, start, DVec3::X, SPHERES, velocity, vec![]);
+    let mut sys = system(rod, channel_walls(&s)?)?;
     // Free-free bending (y) and breathing (x) vibrations of amplitude ≈ 0.5 µm: velocity
     // amplitude a ω with ω an estimate of the first free-free bending frequency.
     let ei = material().bond_youngs_modulus * std::f64::consts::PI * RADIUS.powi(4) / 4.0;

@@ -25,12 +25,11 @@
 //! all seven walls touched.
 
 use crate::{Check, Tolerance};
-use dem_bonds::{
-    Centreline, DemConfig, DemError, DemSystem, RodMaterial, RodSpec, estimate_time_step,
-};
+use dem_bonds::{DemConfig, DemError, DemSystem, RodMaterial, RodSpec, estimate_time_step};
 use geometry::{FreeSide, Geometry, Shape, Wall};
 use glam::DVec3;
 
+use crate::bonds::rod_spec;
 use crate::cross::common::G;
 
 /// Case name.
@@ -137,17 +136,10 @@ pub fn build() -> Result<DemSystem, DemError> {
             } else {
                 (DVec3::new(across, -0.5 * span, z), DVec3::Y)
             };
+            let velocity = DVec3::new(0.0, 0.0, -0.3);
             rods.push(RodSpec {
-                material: 0,
-                radius: RADIUS,
-                centreline: Centreline::Straight {
-                    start,
-                    direction,
-                    spheres: ROD_SPHERES,
-                },
-                velocity: DVec3::new(0.0, 0.0, -0.3),
                 angular_velocity: DVec3::new(0.0, 0.0, if k % 2 == 0 { 3.0 } else { -3.0 }),
-                clamped: vec![],
+                ..rod_spec(RADIUS, start, direction, ROD_SPHERES, velocity, vec![])
             });
         }
     }
@@ -212,16 +204,17 @@ pub fn run_in_pool(threads: usize, sys: &mut DemSystem) -> Result<Seen, DemError
 /// Number of f64 components whose bits differ between the two systems' state arrays.
 pub fn differing_components(a: &DemSystem, b: &DemSystem) -> usize {
     let (sa, sb) = (a.spheres(), b.spheres());
+    // Components of two arrays whose bits differ.
+    fn bits<const N: usize>(p: [f64; N], q: [f64; N]) -> usize {
+        p.iter()
+            .zip(q)
+            .filter(|(u, v)| u.to_bits() != v.to_bits())
+            .count()
+    }
     let v3 = |x: &[DVec3], y: &[DVec3]| {
         x.iter()
             .zip(y)
-            .map(|(p, q)| {
-                p.to_array()
-                    .iter()
-                    .zip(q.to_array())
-                    .filter(|(u, v)| u.to_bits() != v.to_bits())
-                    .count()
-            })
+            .map(|(p, q)| bits(p.to_array(), q.to_array()))
             .sum::<usize>()
             + x.len().abs_diff(y.len()) * 3
     };
@@ -229,13 +222,7 @@ pub fn differing_components(a: &DemSystem, b: &DemSystem) -> usize {
         .orientation
         .iter()
         .zip(&sb.orientation)
-        .map(|(p, q)| {
-            p.to_array()
-                .iter()
-                .zip(q.to_array())
-                .filter(|(u, v)| u.to_bits() != v.to_bits())
-                .count()
-        })
+        .map(|(p, q)| bits(p.to_array(), q.to_array()))
         .sum::<usize>();
     v3(&sa.position, &sb.position)
         + v3(&sa.velocity, &sb.velocity)
