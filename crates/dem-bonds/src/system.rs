@@ -15,8 +15,9 @@
 //! 3. second half kick with the new forces;
 //! 4. stability check: every position, velocity and angular velocity finite and every speed
 //!    `|v|` and `|ω| r_p` below the bound (`max_speed`, default `0.5 r_min/Δt`: a sphere that
-//!    moves half its radius per step resolves no contact); otherwise [`DemError::Unstable`]
-//!    names the sphere and its dominant force channel.
+//!    moves half its radius per step resolves no contact); otherwise
+//!    [`DemError::Unstable`](crate::DemError::Unstable) names the sphere and its dominant force
+//!    channel.
 //!
 //! External loads are held constant over a step: [`DemSystem::set_external_loads`] updates
 //! the stored total force at once, so both half kicks of the next step use the new loads.
@@ -28,12 +29,13 @@
 //! # Storage order
 //!
 //! With contacts on, the sphere storage is re-sorted into the neighbour list's cell order at
-//! construction and at every list rebuild (as LAMMPS' and LIGGGHTS' `atom_modify sort`), so a
-//! block of storage is a block of space and each thread's sweeps touch their own memory. The
-//! storage index of a sphere therefore changes during [`DemSystem::step`]; address spheres by
-//! id ([`DemSystem::index_of`], [`Spheres::id`]). Between calls, [`DemSystem::spheres`],
-//! [`DemSystem::contact_forces`] and the arrays of [`DemSystem::set_external_loads`] share one
-//! order. Without contacts the storage keeps the construction order (rods, then free spheres).
+//! construction and at every list rebuild (as LAMMPS' and LIGGGHTS' `atom_modify sort`), so a block
+//! of storage is a block of space and each thread's sweeps touch their own memory. The storage
+//! index of a sphere therefore changes during [`DemSystem::step`]; address spheres by id
+//! ([`DemSystem::index_of`], [`Spheres::id`](crate::Spheres::id)). Between calls,
+//! [`DemSystem::spheres`], [`DemSystem::contact_forces`] and the arrays of
+//! [`DemSystem::set_external_loads`] share one order. Without contacts the storage keeps the
+//! construction order (rods, then free spheres).
 //!
 //! # Parallel step
 //!

@@ -1,5 +1,6 @@
-//! Sphere contacts of a prism (a polygon extruded along z, [`Shape::ExtrudedPolygon`](crate::Shape::ExtrudedPolygon)): the
-//! centre inside the solid, level with the prism, or above or below it.
+//! Sphere contacts of a prism (a polygon extruded along z,
+//! [`Shape::ExtrudedPolygon`](crate::Shape::ExtrudedPolygon)): the centre inside the solid,
+//! level with the prism, or above or below it.
 
 use glam::{DVec2, DVec3};
 

@@ -33,7 +33,8 @@ impl ContactStats {
     }
 }
 
-/// Errors in setting up a [`ContactModel`](super::ContactModel) or restoring its state; each names the field and value.
+/// Errors in setting up a [`ContactModel`](super::ContactModel) or restoring its state; each
+/// names the field and value.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ContactModelError {
     /// A contact material is invalid.
@@ -122,7 +123,8 @@ pub struct WallHistoryRecord {
     pub history: TangentialHistory,
 }
 
-/// Complete restartable state of a [`ContactModel`](super::ContactModel) (histories and neighbour-list reference).
+/// Complete restartable state of a [`ContactModel`](super::ContactModel) (histories and
+/// neighbour-list reference).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContactState {
@@ -141,8 +143,9 @@ pub(super) struct FeatureHistory {
     pub(super) history: TangentialHistory,
 }
 
-/// Instruction set of the pair pass ([`ContactModel::set_simd`](super::ContactModel::set_simd)); the results are the same bits
-/// at every level (Rust contracts no multiply–add into an FMA on its own).
+/// Instruction set of the pair pass ([`ContactModel::set_simd`](super::ContactModel::set_simd));
+/// the results are the same bits at every level (Rust contracts no multiply–add into an FMA on its
+/// own).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum SimdLevel {
     /// The widest instruction set the CPU has, chosen at run time (pulp's dispatch: AVX2 on

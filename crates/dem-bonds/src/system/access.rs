@@ -99,13 +99,7 @@ impl DemSystem {
     ) -> Result<(), DemError> {
         let n = self.spheres.len();
         for (name, v) in [("external_force", force), ("external_torque", torque)] {
-            if v.len() != n {
-                return Err(DemError::InvalidInput {
-                    field: format!("{name}.len()"),
-                    value: v.len().to_string(),
-                    reason: format!("must equal the number of spheres {n}"),
-                });
-            }
+            one_per_sphere(name, v.len(), n)?;
             if let Some(k) = v.iter().position(|x| !x.is_finite()) {
                 return Err(DemError::InvalidInput {
                     field: format!("{name}[{k}]"),
@@ -138,13 +132,7 @@ impl DemSystem {
             ("external_drag.translational", translational),
             ("external_drag.rotational", rotational),
         ] {
-            if v.len() != n {
-                return Err(DemError::InvalidInput {
-                    field: format!("{name}.len()"),
-                    value: v.len().to_string(),
-                    reason: format!("must equal the number of spheres {n}"),
-                });
-            }
+            one_per_sphere(name, v.len(), n)?;
             if let Some(k) = v.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
                 return Err(DemError::InvalidInput {
                     field: format!("{name}[{k}]"),
@@ -264,4 +252,16 @@ impl DemSystem {
         }
         Ok(())
     }
+}
+
+/// Checks that the input `name` has one entry per sphere (`len` against the `n` spheres).
+fn one_per_sphere(name: &str, len: usize, n: usize) -> Result<(), DemError> {
+    if len != n {
+        return Err(DemError::InvalidInput {
+            field: format!("{name}.len()"),
+            value: len.to_string(),
+            reason: format!("must equal the number of spheres {n}"),
+        });
+    }
+    Ok(())
 }

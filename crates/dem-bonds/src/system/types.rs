@@ -79,7 +79,8 @@ impl EnergyReport {
     }
 }
 
-/// What one call of [`DemSystem::step`] / [`DemSystem::advance`] did.
+/// What one call of [`DemSystem::step`](super::DemSystem::step) /
+/// [`DemSystem::advance`](super::DemSystem::advance) did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepStats {
     /// Contact statistics of the last force evaluation (`None` with contacts off).
