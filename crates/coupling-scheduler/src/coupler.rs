@@ -411,6 +411,13 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
                 )
             }
         };
+        let scheme = match self.config.lubrication {
+            Some(l) => format!(
+                "{scheme}; normal lubrication below the resolved gap (delta_g = {} h, gap >= {} a)",
+                l.grid_gap, l.min_gap
+            ),
+            None => format!("{scheme}; no lubrication correction"),
+        };
         let dem = Limit {
             name: "Delta t_DEM (eq 11, bond criteria)",
             value: dt_dem,
