@@ -2,7 +2,8 @@
 //! and quick figures. `RODFLOW_CASE=cavity` (default) runs the anchor cavity
 //! (`RODFLOW_N` cells per edge, default 64; `RODFLOW_STEPS`, default 100) and prints the
 //! [`bench_cases::fluid::CavityFigures`]; `RODFLOW_CASE=channel` runs the issue's
-//! microchannel to steady state. `RODFLOW_THREADS` (default 1) sizes the rayon pool;
+//! microchannel to steady state; `RODFLOW_CASE=pore` the pore channel of issue #13
+//! (`RODFLOW_SPHERES`, default 6; `RODFLOW_STEPS` timed steps, default 20). `RODFLOW_THREADS` (default 1) sizes the rayon pool;
 //! `RODFLOW_FOAM=<case>/0.1/U` also prints the centreline agreement with icoFoam.
 
 use bench_cases::fluid::{
@@ -10,13 +11,22 @@ use bench_cases::fluid::{
     centreline_profiles, compare_profiles, read_foam_vector_field, read_icofoam_log, run_cavity3d,
     run_microchannel,
 };
-use fluid_ib::{SolverKind, TimeScheme};
+use bench_cases::fluid::{PoreConfig, run_pore};
+use fluid_ib::{SolverKind, SolverOptions, TimeScheme};
 
 fn env<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name)
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(default)
+}
+
+/// Tolerances, sweeps and coarse size from `RODFLOW_PTOL`, `_VTOL`, `_SWEEPS`, `_COARSE`.
+fn solver_env(o: &mut SolverOptions) {
+    o.pressure_tolerance = env("RODFLOW_PTOL", o.pressure_tolerance);
+    o.velocity_tolerance = env("RODFLOW_VTOL", o.velocity_tolerance);
+    o.smoothing_sweeps = env("RODFLOW_SWEEPS", o.smoothing_sweeps);
+    o.coarse_max_unknowns = env("RODFLOW_COARSE", o.coarse_max_unknowns);
 }
 
 fn main() {
@@ -36,6 +46,30 @@ fn main() {
             "Q error {:.4e}; explicit-viscosity steps for the same simulated time: {:.3e}",
             f.relative_error(),
             f.simulated_time / f.explicit_dt_limit
+        );
+        return;
+    }
+    if case == "pore" {
+        let mut cfg = PoreConfig::issue(env("RODFLOW_SPHERES", 6));
+        cfg.steps = env("RODFLOW_STEPS", cfg.steps);
+        cfg.warmup_steps = env("RODFLOW_WARMUP", cfg.warmup_steps);
+        solver_env(&mut cfg.solvers);
+        let f = run_pore(&cfg, threads).expect("pore");
+        println!("{f:?}");
+        let p = f.phases;
+        println!(
+            "pore {} spheres: {:.4e} cell-steps/s, {:.3} s/step; its/solve: velocity {:.2}, pressure {:.2}; split: advection {:.3}, viscous {:.3}, pressure {:.3}, ib {:.3} (operators {:.3}), other {:.3}",
+            f.spheres,
+            f.cell_steps_per_second,
+            f.step_seconds / f.steps as f64,
+            f.velocity_iterations,
+            f.pressure_iterations,
+            p.advection / p.total,
+            p.viscous / p.total,
+            p.pressure / p.total,
+            p.ib / p.total,
+            p.operators / p.total,
+            p.other() / p.total
         );
         return;
     }
@@ -68,11 +102,7 @@ fn main() {
     let mut cfg = CavityConfig::anchor();
     cfg.n = env("RODFLOW_N", cfg.n);
     cfg.steps = env("RODFLOW_STEPS", cfg.steps);
-    let o = &mut cfg.solvers;
-    o.pressure_tolerance = env("RODFLOW_PTOL", o.pressure_tolerance);
-    o.velocity_tolerance = env("RODFLOW_VTOL", o.velocity_tolerance);
-    o.smoothing_sweeps = env("RODFLOW_SWEEPS", o.smoothing_sweeps);
-    o.coarse_max_unknowns = env("RODFLOW_COARSE", o.coarse_max_unknowns);
+    solver_env(&mut cfg.solvers);
     if env("RODFLOW_BE", 0) == 1 {
         cfg.time_scheme = TimeScheme::BackwardEuler;
     }

@@ -65,6 +65,6 @@ pub use grid::{BoxFace, Grid};
 pub use ib::{HydroLoad, SphereKinematics};
 pub use linsolve::{LinearSolver, SolveStats, SolverKind, SolverOptions};
 pub use solver::{
-    FluidBuilder, FluidProperties, FluidSolver, Numerics, PressureUpdate, SdfFn, SignedDistance,
-    StepStats, TimeScheme,
+    FluidBuilder, FluidProperties, FluidSolver, Numerics, PhaseSeconds, PressureUpdate, SdfFn,
+    SignedDistance, StepStats, TimeScheme,
 };

@@ -26,6 +26,7 @@ use crate::stencil::{Nullspace, Stencil};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::time::Instant;
 
 /// Fluid material properties.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -152,6 +153,35 @@ pub struct StepStats {
     pub max_divergence: f64,
     /// Numeric refactorisations / hierarchy rebuilds this step.
     pub operator_updates: usize,
+}
+
+/// Wall time spent in the phases of [`FluidSolver::advance`], summed over the steps since the
+/// solver was built or [`FluidSolver::reset_phase_seconds`] was called (s). For benchmarks:
+/// the split of a step's cost (issue #13).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct PhaseSeconds {
+    /// Steps measured.
+    pub steps: u64,
+    /// Whole `advance` calls.
+    pub total: f64,
+    /// Explicit advection term (ghost fill and flux).
+    pub advection: f64,
+    /// Momentum right-hand sides, initial guesses and the three implicit viscous solves.
+    pub viscous: f64,
+    /// Divergence, pressure solve, velocity correction and pressure update.
+    pub pressure: f64,
+    /// Immersed-body rows, loads and the operator updates the moving geometry causes
+    /// (solver refactorisations and multigrid rebuilds are in `operators`, a part of it).
+    pub ib: f64,
+    /// Solver refactorisations / multigrid hierarchy rebuilds (included in `ib`).
+    pub operators: f64,
+}
+
+impl PhaseSeconds {
+    /// `total − advection − viscous − pressure − ib`: CFL check, commit, divergence check.
+    pub fn other(&self) -> f64 {
+        self.total - self.advection - self.viscous - self.pressure - self.ib
+    }
 }
 
 /// Builder of a [`FluidSolver`]; `build` validates everything.
@@ -299,6 +329,7 @@ pub struct FluidSolver {
     vel_shift: f64,
     pub(crate) ib: IbState,
     stats: StepStats,
+    phase: PhaseSeconds,
     /// Force for the next step ([`FluidSolver::add_momentum`]).
     pending_force: DVec3,
 }
@@ -602,6 +633,7 @@ impl FluidSolver {
             vel_shift: shift0,
             ib,
             stats: StepStats::default(),
+            phase: PhaseSeconds::default(),
             pending_force: DVec3::ZERO,
         };
         // Initial pressure: the static pressures of open faces do not matter for a zero
@@ -660,6 +692,16 @@ impl FluidSolver {
     /// Report of the last step.
     pub fn last_stats(&self) -> &StepStats {
         &self.stats
+    }
+
+    /// Wall time per phase of the steps since build or the last reset.
+    pub fn phase_seconds(&self) -> &PhaseSeconds {
+        &self.phase
+    }
+
+    /// Restarts the phase timers.
+    pub fn reset_phase_seconds(&mut self) {
+        self.phase = PhaseSeconds::default();
     }
 
     /// Dimensions of the face array of velocity component `c` (x-fastest).
@@ -951,6 +993,7 @@ impl FluidSolver {
     /// error the state is unchanged.
     pub fn advance(&mut self, dt: f64, spheres: &[SphereKinematics]) -> Result<()> {
         positive("advance.dt", dt)?;
+        let t_start = Instant::now();
         let h = self.layout.grid.spacing;
         let rho = self.fluid.density;
         let nu = self.fluid.kinematic_viscosity;
@@ -987,16 +1030,23 @@ impl FluidSolver {
                 (1.0, 0.0)
             };
         let shift = a0 / dt;
-        let updates = self.prepare_operators(shift, spheres)?;
+        let t_ib = Instant::now();
+        let (updates, t_ops) = self.prepare_operators(shift, spheres)?;
+        let mut ph = self.phase;
+        ph.ib += t_ib.elapsed().as_secs_f64();
+        ph.operators += t_ops;
 
         // Advection N* = e0 Nⁿ + e1 Nⁿ⁻¹.
+        let t_adv = Instant::now();
         if self.num.advection {
             self.pad
                 .fill(&self.layout, &self.bc, &self.u, &self.face_override);
             advection(&self.layout, &self.pad, &mut self.nl);
         }
+        ph.advection += t_adv.elapsed().as_secs_f64();
 
         // Momentum right-hand sides and solves.
+        let t_visc = Instant::now();
         let g = self.fluid.body_acceleration;
         let mut vstats = [SolveStats::default(); 3];
         for c in 0..3 {
@@ -1038,7 +1088,10 @@ impl FluidSolver {
             });
         }
 
+        ph.viscous += t_visc.elapsed().as_secs_f64();
+
         // Loads on immersed bodies from the discrete momentum balance (eq 4).
+        let t_loads = Instant::now();
         let inv_dt = 1.0 / dt;
         self.ib.compute_loads(
             &self.layout,
@@ -1049,8 +1102,10 @@ impl FluidSolver {
             (a0 * inv_dt, a1 * inv_dt, a2 * inv_dt),
             rho,
         );
+        ph.ib += t_loads.elapsed().as_secs_f64();
 
         // Projection.
+        let t_p = Instant::now();
         let tau = dt / (a0 * rho);
         self.divergence_of_star();
         for i in 0..self.prhs.len() {
@@ -1093,6 +1148,7 @@ impl FluidSolver {
             }
         }
         self.pnull.project(&mut self.p);
+        ph.pressure += t_p.elapsed().as_secs_f64();
 
         // Commit.
         for c in 0..3 {
@@ -1118,14 +1174,23 @@ impl FluidSolver {
             max_divergence: maxdiv,
             operator_updates: updates,
         };
+        ph.steps += 1;
+        ph.total += t_start.elapsed().as_secs_f64();
+        self.phase = ph;
         Ok(())
     }
 
     /// Sets the mass coefficient of the momentum operators, rebuilds the immersed-body rows
     /// and the pressure operator when the geometry changed, and refactorises / rebuilds the
-    /// solvers that need it. Returns the number of operator updates.
-    fn prepare_operators(&mut self, shift: f64, spheres: &[SphereKinematics]) -> Result<usize> {
+    /// solvers that need it. Returns the number of operator updates and the seconds spent in
+    /// the solver updates.
+    fn prepare_operators(
+        &mut self,
+        shift: f64,
+        spheres: &[SphereKinematics],
+    ) -> Result<(usize, f64)> {
         let mut updates = 0;
+        let mut t_ops = 0.0;
         let mut dirty = [false; 3];
         if shift != self.vel_shift {
             for c in 0..3 {
@@ -1146,7 +1211,9 @@ impl FluidSolver {
         let no_null = Nullspace::default();
         for c in 0..3 {
             if dirty[c] || ib_changed[c] {
+                let t = Instant::now();
                 self.vsolve[c].update(&self.vel[c], &no_null)?;
+                t_ops += t.elapsed().as_secs_f64();
                 updates += 1;
             }
         }
@@ -1155,14 +1222,16 @@ impl FluidSolver {
             self.pnull =
                 self.ib
                     .apply_pressure(&self.layout, &self.pbase, &mut self.pst, &self.pnull_base);
+            let t = Instant::now();
             self.psolve.update(&self.pst, &self.pnull)?;
+            t_ops += t.elapsed().as_secs_f64();
             updates += 1;
             self.fill_new_pressure_cells(&was_active);
             self.rot_scale =
                 self.ib
                     .schur_scaling(&self.layout, &self.base, &self.vel, &self.pbase, &self.kind);
         }
-        Ok(updates)
+        Ok((updates, t_ops))
     }
 
     /// `out[i] = q(high cell) − q(low cell)` along the face row `(j, k)` of component `c`
