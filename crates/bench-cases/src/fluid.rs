@@ -966,6 +966,8 @@ pub struct PoreFigures {
     pub threads: usize,
     /// Wall time of the timed steps, s.
     pub step_seconds: f64,
+    /// CPU time of the timed steps (all threads), s (`None` off Linux).
+    pub step_cpu_seconds: Option<f64>,
     /// `cells · steps / step_seconds`.
     pub cell_steps_per_second: f64,
     /// Mean step size of the timed steps (s).
@@ -1008,6 +1010,7 @@ pub fn run_pore(cfg: &PoreConfig, threads: usize) -> Result<PoreFigures, BenchEr
         let (mut vit, mut pit) = (0usize, 0usize);
         let (mut vlog, mut plog) = (0.0, 0.0);
         let mut dt_sum = 0.0;
+        let c1 = process_cpu_seconds();
         let t1 = Instant::now();
         for _ in 0..cfg.steps {
             let sph = cfg.spheres_at(t_sph);
@@ -1027,6 +1030,7 @@ pub fn run_pore(cfg: &PoreConfig, threads: usize) -> Result<PoreFigures, BenchEr
             plog += ln(st.pressure.initial_residual);
         }
         let step_seconds = t1.elapsed().as_secs_f64();
+        let step_cpu_seconds = process_cpu_seconds().zip(c1).map(|(b, a)| b - a);
         let cells = s.grid().n_cells();
         let steps = cfg.steps.max(1) as f64;
         let dt = dt_sum / steps;
@@ -1037,6 +1041,7 @@ pub fn run_pore(cfg: &PoreConfig, threads: usize) -> Result<PoreFigures, BenchEr
             steps: cfg.steps,
             threads,
             step_seconds,
+            step_cpu_seconds,
             cell_steps_per_second: (cells * cfg.steps) as f64 / step_seconds,
             dt,
             viscous_number: cfg.nu * dt / (cfg.spacing * cfg.spacing),

@@ -11,8 +11,8 @@ use bench_cases::fluid::{
     centreline_profiles, compare_profiles, read_foam_vector_field, read_icofoam_log, run_cavity3d,
     run_microchannel,
 };
-use bench_cases::fluid::{PoreConfig, run_pore};
-use fluid_ib::{SolverKind, SolverOptions, TimeScheme};
+use bench_cases::fluid::{PoreConfig, pore_solver, run_pore};
+use fluid_ib::{SolverKind, SolverOptions, TimeScheme, VelocityTolerance};
 
 fn env<T: std::str::FromStr>(name: &str, default: T) -> T {
     std::env::var(name)
@@ -27,6 +27,10 @@ fn solver_env(o: &mut SolverOptions) {
     o.velocity_tolerance = env("RODFLOW_VTOL", o.velocity_tolerance);
     o.smoothing_sweeps = env("RODFLOW_SWEEPS", o.smoothing_sweeps);
     o.coarse_max_unknowns = env("RODFLOW_COARSE", o.coarse_max_unknowns);
+    if env("RODFLOW_VTOL_SCALE", "momentum".to_string()) == "component" {
+        o.velocity_tolerance_scale = VelocityTolerance::PerComponent;
+    }
+    o.velocity_guess_projection = env("RODFLOW_GUESS_PROJECTION", 1) == 1;
 }
 
 fn main() {
@@ -49,6 +53,29 @@ fn main() {
         );
         return;
     }
+    if case == "pore-steps" {
+        // Per-step solver reports of the pore channel (one thread).
+        let mut cfg = PoreConfig::issue(env("RODFLOW_SPHERES", 6));
+        solver_env(&mut cfg.solvers);
+        let mut s = pore_solver(&cfg).expect("pore");
+        let mut t = 0.0;
+        for step in 1..=env("RODFLOW_STEPS", 30) {
+            t += s.advance_adaptive(&cfg.spheres_at(t)).expect("step");
+            let st = s.last_stats();
+            let q = s.flow_rate(0, 0.0).expect("q");
+            println!(
+                "step {step}: dt {:.3e} Q {q:.6e}; u its {:?} r0 {:.2e} {:.2e} {:.2e}; p its {} r0 {:.2e}",
+                st.dt,
+                st.velocity.map(|v| v.iterations),
+                st.velocity[0].initial_residual,
+                st.velocity[1].initial_residual,
+                st.velocity[2].initial_residual,
+                st.pressure.iterations,
+                st.pressure.initial_residual
+            );
+        }
+        return;
+    }
     if case == "pore" {
         let mut cfg = PoreConfig::issue(env("RODFLOW_SPHERES", 6));
         cfg.steps = env("RODFLOW_STEPS", cfg.steps);
@@ -58,10 +85,11 @@ fn main() {
         println!("{f:?}");
         let p = f.phases;
         println!(
-            "pore {} spheres: {:.4e} cell-steps/s, {:.3} s/step; its/solve: velocity {:.2}, pressure {:.2}; split: advection {:.3}, viscous {:.3}, pressure {:.3}, ib {:.3} (operators {:.3}), other {:.3}",
+            "pore {} spheres: {:.4e} cell-steps/s, {:.3} s/step, cpu {:.3} s/step; its/solve: velocity {:.2}, pressure {:.2}; split: advection {:.3}, viscous {:.3}, pressure {:.3}, ib {:.3} (operators {:.3}), other {:.3}",
             f.spheres,
             f.cell_steps_per_second,
             f.step_seconds / f.steps as f64,
+            f.step_cpu_seconds.unwrap_or(f64::NAN) / f.steps as f64,
             f.velocity_iterations,
             f.pressure_iterations,
             p.advection / p.total,

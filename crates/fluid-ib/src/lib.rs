@@ -63,7 +63,7 @@ pub use bc::{BoundaryConditions, FaceBc, InflowProfile, duct_flow_rate, duct_vel
 pub use error::{FluidError, Result};
 pub use grid::{BoxFace, Grid};
 pub use ib::{HydroLoad, SphereKinematics};
-pub use linsolve::{LinearSolver, SolveStats, SolverKind, SolverOptions};
+pub use linsolve::{LinearSolver, SolveStats, SolverKind, SolverOptions, VelocityTolerance};
 pub use solver::{
     FluidBuilder, FluidProperties, FluidSolver, Numerics, PhaseSeconds, PressureUpdate, SdfFn,
     SignedDistance, StepStats, TimeScheme,

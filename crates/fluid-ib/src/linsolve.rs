@@ -27,6 +27,20 @@ pub enum SolverKind {
     MgPcg,
 }
 
+/// What the momentum solves' relative tolerance is relative to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum VelocityTolerance {
+    /// `‖b_c − A_c u_c‖₂ ≤ tol ‖b_c‖₂` for each component `c` on its own: a component that
+    /// carries little of the flow (the cross-stream ones of a channel) is solved to a much
+    /// smaller absolute error than the main one.
+    PerComponent,
+    /// `‖b_c − A_c u_c‖₂ ≤ tol ‖(b_u, b_v, b_w)‖₂`: every component to the same absolute
+    /// residual, set by the whole momentum right-hand side (the flow's scale). The default;
+    /// in the pore channel it saves a third of the momentum iterations.
+    #[default]
+    Momentum,
+}
+
 /// Linear-solver settings shared by the four systems (u, v, w, pressure).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SolverOptions {
@@ -39,8 +53,19 @@ pub struct SolverOptions {
     pub direct_max_unknowns: usize,
     /// Relative residual tolerance `‖b − Ax‖₂ ≤ tol ‖b‖₂` of the momentum solves.
     pub velocity_tolerance: f64,
+    /// What `velocity_tolerance` is relative to.
+    #[serde(default)]
+    pub velocity_tolerance_scale: VelocityTolerance,
+    /// Initial guess of the momentum solves: the velocity extrapolated from the last two
+    /// steps plus the last step's projection correction `u*ⁿ − uⁿ` (the predicted velocity
+    /// differs from the projected one by `τ∇δp`, which changes little from step to step);
+    /// `false`: the extrapolated velocity alone. Halves the initial residual in the pore
+    /// channel (issue #13).
+    #[serde(default = "yes")]
+    pub velocity_guess_projection: bool,
     /// Relative residual tolerance of the pressure solve.
     pub pressure_tolerance: f64,
+
     /// Iteration cap (V-cycles or CG iterations) before [`FluidError::LinearSolveNotConverged`].
     pub max_iterations: usize,
     /// Pre- and post-smoothing red–black Gauss–Seidel sweeps per level.
@@ -56,12 +81,18 @@ impl Default for SolverOptions {
             pressure: SolverKind::Auto,
             direct_max_unknowns: 40_000,
             velocity_tolerance: 1e-8,
+            velocity_tolerance_scale: VelocityTolerance::Momentum,
             pressure_tolerance: 1e-8,
+            velocity_guess_projection: true,
             max_iterations: 200,
             smoothing_sweeps: 2,
             coarse_max_unknowns: 4096,
         }
     }
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl SolverOptions {

@@ -19,10 +19,10 @@ use crate::bc::{BoundaryConditions, FaceBc};
 use crate::error::{FluidError, Result, positive};
 use crate::grid::{BoxFace, Grid, Layout, face_cells};
 use crate::ib::{HydroLoad, IbState, SphereKinematics};
-use crate::linsolve::{LinearSolver, SolveStats, SolverOptions, make_solver};
+use crate::linsolve::{LinearSolver, SolveStats, SolverOptions, VelocityTolerance, make_solver};
 use crate::mask::{BC_FIXED, IB, SOLID, UNKNOWN, crossing_fraction};
 pub use crate::mask::{SdfFn, SignedDistance};
-use crate::stencil::{Nullspace, Stencil};
+use crate::stencil::{Nullspace, Stencil, norm};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -315,6 +315,10 @@ pub struct FluidSolver {
     pub(crate) ustar: [Vec<f64>; 3],
     nl: [Vec<f64>; 3],
     nl_old: [Vec<f64>; 3],
+    /// The last step's predicted velocity u* before its projection (for the next guess).
+    star_prev: [Vec<f64>; 3],
+    /// True when `star_prev` belongs to the last step.
+    has_star: bool,
     pub(crate) rhs: [Vec<f64>; 3],
     pub(crate) p: Vec<f64>,
     dp: Vec<f64>,
@@ -619,6 +623,8 @@ impl FluidSolver {
             u,
             nl: zeros(),
             nl_old: zeros(),
+            star_prev: zeros(),
+            has_star: false,
             rhs: zeros(),
             p: vec![0.0; ncell],
             dp: vec![0.0; ncell],
@@ -865,8 +871,9 @@ impl FluidSolver {
     pub fn memory_bytes(&self) -> usize {
         let nf: usize = (0..3).map(|c| self.u[c].len()).sum();
         let nc = self.p.len();
-        // u, u_old, ustar, nl, nl_old, rhs, padded; stencils (diag, 3w, vol, active) base+vel
-        let fields = 8 * nf * 7 + 8 * nc * 4;
+        // u, u_old, ustar, nl, nl_old, rhs, star_prev, padded; stencils (diag, 3w, vol,
+        // active) base+vel
+        let fields = 8 * nf * 8 + 8 * nc * 4;
         let st = 2 * (5 * 8 + 1) * nf + (5 * 8 + 1) * nc + nf;
         let solvers: usize = self.vsolve.iter().map(|s| s.memory_bytes()).sum::<usize>()
             + self.psolve.memory_bytes();
@@ -1053,15 +1060,22 @@ impl FluidSolver {
             self.momentum_rhs(c, dt, a1, a2, e0, e1, g[c]);
             self.apply_pending_force(c);
             self.ib.set_rhs(c, &mut self.rhs[c], self.vel[c].fixed_diag);
-            // Initial guess: extrapolation of the last two steps.
+            // Initial guess: extrapolation of the last two steps (plus the last projection
+            // correction, `SolverOptions::velocity_guess_projection`).
             let fd = self.layout.faces(c);
             let xs = &mut self.ustar[c];
+            let corr = self.has_star && self.has_old && self.num.solvers.velocity_guess_projection;
             for idx in 0..fd.len() {
                 xs[idx] = match self.kind[c][idx] {
                     UNKNOWN => {
                         if self.has_old {
-                            self.u[c][idx]
-                                + (dt / self.dt_old) * (self.u[c][idx] - self.u_old[c][idx])
+                            let e = self.u[c][idx]
+                                + (dt / self.dt_old) * (self.u[c][idx] - self.u_old[c][idx]);
+                            if corr {
+                                e + (self.star_prev[c][idx] - self.u[c][idx])
+                            } else {
+                                e
+                            }
                         } else {
                             self.u[c][idx]
                         }
@@ -1070,13 +1084,15 @@ impl FluidSolver {
                     _ => self.u[c][idx],
                 };
             }
-            let tol = self.num.solvers.velocity_tolerance;
+        }
+        let tols = self.velocity_tolerances();
+        for c in 0..3 {
             let name = ["u", "v", "w"][c];
             vstats[c] = self.vsolve[c].solve(
                 &self.vel[c],
                 &self.rhs[c],
                 &mut self.ustar[c],
-                tol,
+                tols[c],
                 self.num.solvers.max_iterations,
                 name,
             )?;
@@ -1103,6 +1119,12 @@ impl FluidSolver {
             rho,
         );
         ph.ib += t_loads.elapsed().as_secs_f64();
+
+        if self.num.solvers.velocity_guess_projection {
+            for c in 0..3 {
+                self.star_prev[c].copy_from_slice(&self.ustar[c]);
+            }
+        }
 
         // Projection.
         let t_p = Instant::now();
@@ -1160,6 +1182,7 @@ impl FluidSolver {
         }
         self.has_nl_old = self.num.advection;
         self.has_old = true;
+        self.has_star = true;
         self.dt_old = dt;
         self.time += dt;
         self.step += 1;
@@ -1178,6 +1201,20 @@ impl FluidSolver {
         ph.total += t_start.elapsed().as_secs_f64();
         self.phase = ph;
         Ok(())
+    }
+
+    /// Relative tolerances of the u, v, w solves (against each component's own right-hand
+    /// side) that realise [`SolverOptions::velocity_tolerance_scale`].
+    fn velocity_tolerances(&self) -> [f64; 3] {
+        let tol = self.num.solvers.velocity_tolerance;
+        match self.num.solvers.velocity_tolerance_scale {
+            VelocityTolerance::PerComponent => [tol; 3],
+            VelocityTolerance::Momentum => {
+                let n = [0, 1, 2].map(|c| norm(&self.rhs[c]));
+                let all = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+                n.map(|nc| if nc > 0.0 { tol * all / nc } else { tol })
+            }
+        }
     }
 
     /// Sets the mass coefficient of the momentum operators, rebuilds the immersed-body rows

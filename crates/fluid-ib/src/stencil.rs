@@ -115,7 +115,7 @@ enum Src<'a> {
     Zero,
 }
 
-impl Src<'_> {
+impl<'a> Src<'a> {
     #[inline(always)]
     fn at(&self, i: usize) -> f64 {
         match *self {
@@ -138,6 +138,21 @@ impl Src<'_> {
             Src::Run { lo, hi, v, .. } => Some((lo, hi, v)),
             Src::Zero => Some((0, n, 0.0)),
             Src::Slice(_) => None,
+        }
+    }
+
+    /// The explicit values, or `out` filled with the run's values.
+    #[inline]
+    fn slice_or_fill<'b>(&self, out: &'b mut [f64]) -> &'b [f64]
+    where
+        'a: 'b,
+    {
+        match *self {
+            Src::Slice(s) => s,
+            _ => {
+                self.fill(out);
+                out
+            }
         }
     }
 
@@ -361,18 +376,12 @@ impl Stencil {
             }
             return;
         }
-        w0.fill(&mut s.w0[..nx]);
-        wym.fill(&mut s.wym[..nx]);
-        wyp.fill(&mut s.wyp[..nx]);
-        wzm.fill(&mut s.wzm[..nx]);
-        wzp.fill(&mut s.wzp[..nx]);
-        let (w0, wym, wyp, wzm, wzp) = (
-            &s.w0[..nx],
-            &s.wym[..nx],
-            &s.wyp[..nx],
-            &s.wzm[..nx],
-            &s.wzp[..nx],
-        );
+        // Explicit rows are read in place; only runs are expanded into scratch.
+        let w0 = w0.slice_or_fill(&mut s.w0[..nx]);
+        let wym = wym.slice_or_fill(&mut s.wym[..nx]);
+        let wyp = wyp.slice_or_fill(&mut s.wyp[..nx]);
+        let wzm = wzm.slice_or_fill(&mut s.wzm[..nx]);
+        let wzp = wzp.slice_or_fill(&mut s.wzp[..nx]);
         for i in 0..nx {
             t[i] = wym[i] * xym[i] + wyp[i] * xyp[i] + wzm[i] * xzm[i] + wzp[i] * xzp[i];
         }
