@@ -235,6 +235,8 @@ fn fluid(root: &Path) -> anyhow::Result<()> {
         println!("  OpenFOAM not installed (apt-get install openfoam): no ratio");
     }
 
+    pore(&rates)?;
+
     let mc = fb::MicrochannelConfig::issue();
     println!(
         "fluid bench 2: microchannel {:.0} µm high × {:.0} µm wide, h = {:.1} µm, ν = {:e} m²/s, to steady state (|ΔQ/Q| < {:e})",
@@ -261,6 +263,72 @@ fn fluid(root: &Path) -> anyhow::Result<()> {
     for c in fb::microchannel_checks("microchannel", &f, mc.max_steps) {
         println!("  {}", c.describe());
     }
+    Ok(())
+}
+
+/// Interleaved rounds of the pore-channel runs (each configuration once per round; the
+/// median rate is reported).
+const PORE_ROUNDS: usize = 3;
+
+/// Fluid bench 1b (issue #13): the pore channel without and with six moving spheres, 1 and 2
+/// threads, in interleaved rounds; cell-steps/s beside the cavity's (`cavity_rates`, 1 and 2
+/// threads, from the same run), iterations per solve and the time split.
+fn pore(cavity_rates: &[f64]) -> anyhow::Result<()> {
+    use bench_cases::fluid as fb;
+    let base = fb::PoreConfig::issue(0);
+    let ch = base.channel;
+    println!(
+        "fluid bench 1b: pore channel {:.0} × {:.0} × {:.0} µm, {:.0} µm throat, h = {:.1} µm, Δp = {} Pa, CFL {}, {} warm-up + {} timed steps, {PORE_ROUNDS} interleaved rounds",
+        ch.length * 1e6,
+        ch.width * 1e6,
+        ch.height * 1e6,
+        ch.throat_width * 1e6,
+        base.spacing * 1e6,
+        base.pressure_drop,
+        base.cfl,
+        base.warmup_steps,
+        base.steps
+    );
+    let configs = [(0usize, 1usize), (6, 1), (0, 2), (6, 2)];
+    let mut runs: Vec<Vec<fb::PoreFigures>> = vec![Vec::new(); configs.len()];
+    for _ in 0..PORE_ROUNDS {
+        for (i, &(spheres, threads)) in configs.iter().enumerate() {
+            runs[i].push(fb::run_pore(&fb::PoreConfig::issue(spheres), threads)?);
+        }
+    }
+    let mut median = Vec::new();
+    for (i, &(spheres, threads)) in configs.iter().enumerate() {
+        let mut r: Vec<f64> = runs[i].iter().map(|f| f.cell_steps_per_second).collect();
+        let (med, lo, hi) = median_range(&mut r);
+        median.push(med);
+        let f = &runs[i][0];
+        let p = f.phases;
+        let share = |x: f64| 100.0 * x / p.total;
+        println!(
+            "  {spheres} spheres, {threads} thread(s): {med:.4e} cell-steps/s (range {lo:.3e}–{hi:.3e}; {:.2} of the cavity's); {} cells, Δt {:.2e} s (νΔt/h² {:.0}), mean speed {:.2} mm/s; {:.0} B/cell; iterations per solve: velocity {:.2}, pressure {:.2}; time: advection {:.1} %, viscous {:.1} %, pressure {:.1} %, IB {:.1} % (operator updates {:.1} %), other {:.1} %",
+            med / cavity_rates[threads - 1],
+            f.cells,
+            f.dt,
+            f.viscous_number,
+            f.mean_speed * 1e3,
+            f.bytes_per_cell,
+            f.velocity_iterations,
+            f.pressure_iterations,
+            share(p.advection),
+            share(p.viscous),
+            share(p.pressure),
+            share(p.ib),
+            share(p.operators),
+            share(p.other())
+        );
+    }
+    println!(
+        "  moving-sphere overhead: {:+.1} % (1 thread), {:+.1} % (2 threads); 2-thread speed-up: {:.2}× static, {:.2}× with spheres",
+        100.0 * (median[0] / median[1] - 1.0),
+        100.0 * (median[2] / median[3] - 1.0),
+        median[2] / median[0],
+        median[3] / median[1]
+    );
     Ok(())
 }
 

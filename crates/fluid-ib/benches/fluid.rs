@@ -3,6 +3,10 @@
 //! * `cavity3d/{n}³/{t}t`: one time step of the anchor cavity (`anchors/openfoam/cavity3d`:
 //!   Re = 10, Δt = 1 ms, pressure tolerance 1e-6) on a developed flow (10 warm-up steps),
 //!   1 and 2 threads; throughput in cells, so criterion's elements/s are cell-steps/s.
+//! * `pore/{s}spheres/{t}t`: one `advance_adaptive` step of the pore channel of issue #13
+//!   (`bench_cases::fluid::PoreConfig::issue`: 120 × 40 × 40 cells, constriction, CFL 0.5)
+//!   after its warm-up steps, without and with six spheres moving every step, 1 and 2
+//!   threads; throughput in cells.
 //! * `microchannel/...`: the issue's 20 µm duct from rest to steady state (flow rate
 //!   changing by < 1e-4 per step), full Navier–Stokes (CFL-bounded Δt) and Stokes at
 //!   Δt = 10 H²/ν.
@@ -12,7 +16,9 @@
 
 use std::time::{Duration, Instant};
 
-use bench_cases::fluid::{CavityConfig, MicrochannelConfig, cavity3d_solver, run_microchannel};
+use bench_cases::fluid::{
+    CavityConfig, MicrochannelConfig, PoreConfig, cavity3d_solver, pore_solver, run_microchannel,
+};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use fluid_ib::grid::Dims;
 use fluid_ib::stencil::Stencil;
@@ -52,6 +58,43 @@ fn cavity(c: &mut Criterion) {
                             s.advance(cfg.dt, &[]).expect("step");
                         }
                         t.elapsed()
+                    })
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+fn pore(c: &mut Criterion) {
+    let mut g = c.benchmark_group("pore");
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(20));
+    for spheres in [0usize, 6] {
+        let cfg = PoreConfig::issue(spheres);
+        for threads in [1usize, 2] {
+            let p = pool(threads);
+            let (mut s, mut t) = p.install(|| {
+                let mut s = pore_solver(&cfg).expect("pore");
+                let mut t = 0.0;
+                for _ in 0..cfg.warmup_steps {
+                    t += s
+                        .advance_adaptive(&cfg.spheres_at(t))
+                        .expect("warm-up step");
+                }
+                (s, t)
+            });
+            g.throughput(Throughput::Elements(s.grid().n_cells() as u64));
+            let id = BenchmarkId::new(format!("{spheres}spheres"), format!("{threads}t"));
+            g.bench_function(id, |b| {
+                b.iter_custom(|iters| {
+                    p.install(|| {
+                        let t0 = Instant::now();
+                        for _ in 0..iters {
+                            // Wrapped every 5 ms (2.5 µm of travel): the rod stays upstream of the throat.
+                            t += s.advance_adaptive(&cfg.spheres_at(t % 5e-3)).expect("step");
+                        }
+                        t0.elapsed()
                     })
                 })
             });
@@ -137,5 +180,5 @@ fn kernels(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, kernels, cavity, microchannel);
+criterion_group!(benches, kernels, cavity, pore, microchannel);
 criterion_main!(benches);
