@@ -31,6 +31,7 @@ fn solver_env(o: &mut SolverOptions) {
         o.velocity_tolerance_scale = VelocityTolerance::PerComponent;
     }
     o.velocity_guess_projection = env("RODFLOW_GUESS_PROJECTION", 1) == 1;
+    o.hierarchy_reuse = env("RODFLOW_REUSE", o.hierarchy_reuse);
 }
 
 fn main() {

@@ -72,6 +72,16 @@ pub struct SolverOptions {
     pub smoothing_sweeps: usize,
     /// Coarsest multigrid level is solved directly once it has at most this many unknowns.
     pub coarse_max_unknowns: usize,
+    /// When only immersed-body rows change (spheres moved), the MG-PCG preconditioner's
+    /// coarse levels are rebuilt every this many changes and reused in between (CG iterates
+    /// with the current operator, so the solution is unchanged to the tolerance); 0 rebuilds
+    /// on every change.
+    #[serde(default = "reuse_default")]
+    pub hierarchy_reuse: usize,
+}
+
+fn reuse_default() -> usize {
+    8
 }
 
 impl Default for SolverOptions {
@@ -87,6 +97,7 @@ impl Default for SolverOptions {
             max_iterations: 200,
             smoothing_sweeps: 2,
             coarse_max_unknowns: 4096,
+            hierarchy_reuse: reuse_default(),
         }
     }
 }
@@ -144,6 +155,12 @@ pub trait LinearSolver: Send + Sync {
     fn name(&self) -> &'static str;
     /// Re-reads the coefficients of `a` (same pattern, changed values) and its null space.
     fn update(&mut self, a: &Stencil, null: &Nullspace) -> Result<()>;
+    /// Like [`LinearSolver::update`] for a change local to a few rows (immersed bodies that
+    /// moved): a solver whose setup only preconditions may keep it for a while (it solves
+    /// with the new `a` either way). Returns true if the setup was rebuilt.
+    fn update_local(&mut self, a: &Stencil, null: &Nullspace) -> Result<bool> {
+        self.update(a, null).map(|()| true)
+    }
     /// Solves `a x = b` to relative residual `tol`, starting from `x`.
     fn solve(
         &mut self,
@@ -426,6 +443,10 @@ pub struct Multigrid {
     b: Vec<f64>,
     /// Residual with the pocket entries zeroed (allocated only when there are pockets).
     rm: Vec<f64>,
+    /// [`SolverOptions::hierarchy_reuse`].
+    reuse: usize,
+    /// Local updates since the hierarchy was last built.
+    stale: usize,
 }
 
 impl Multigrid {
@@ -458,6 +479,8 @@ impl Multigrid {
             q: vec![0.0; n],
             b: vec![0.0; n],
             rm,
+            reuse: opt.hierarchy_reuse,
+            stale: 0,
         })
     }
 
@@ -589,7 +612,23 @@ impl LinearSolver for Multigrid {
         }
     }
 
+    fn update_local(&mut self, a: &Stencil, null: &Nullspace) -> Result<bool> {
+        // Reuse only a preconditioning hierarchy of a non-singular operator without pockets
+        // (a change of the floating components needs the new ones).
+        let simple = self.pcg
+            && !self.levels.is_empty()
+            && self.pockets.is_none()
+            && null.is_empty()
+            && self.null.is_empty();
+        if simple && self.stale < self.reuse {
+            self.stale += 1;
+            return Ok(false);
+        }
+        self.update(a, null).map(|()| true)
+    }
+
     fn update(&mut self, a: &Stencil, null: &Nullspace) -> Result<()> {
+        self.stale = 0;
         self.null = null.clone();
         let (pockets, levels) = Self::build(a, null, self.lap_scale, self.coarse_max)?;
         self.levels = levels;

@@ -28,6 +28,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
+/// Largest relative change of the momentum operators' mass coefficient `a0/Δt` since their
+/// solvers' setup was built for which the setup may be reused (5 %: the mass term is
+/// `1/(ν Δt/h²)` of the diagonal at the steps of the coupled runs).
+const SHIFT_REUSE: f64 = 0.05;
+
 /// Fluid material properties.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FluidProperties {
@@ -331,6 +336,8 @@ pub struct FluidSolver {
     has_old: bool,
     has_nl_old: bool,
     vel_shift: f64,
+    /// Mass coefficient each momentum solver's setup was last built for.
+    hier_shift: [f64; 3],
     pub(crate) ib: IbState,
     stats: StepStats,
     phase: PhaseSeconds,
@@ -637,6 +644,7 @@ impl FluidSolver {
             has_old: false,
             has_nl_old: false,
             vel_shift: shift0,
+            hier_shift: [shift0; 3],
             ib,
             stats: StepStats::default(),
             phase: PhaseSeconds::default(),
@@ -1249,9 +1257,21 @@ impl FluidSolver {
         for c in 0..3 {
             if dirty[c] || ib_changed[c] {
                 let t = Instant::now();
-                self.vsolve[c].update(&self.vel[c], &no_null)?;
+                // A small change of the mass coefficient (adaptive Δt drifting with the
+                // flow) is, like moved bodies, a small change of the operator: the solver
+                // may keep its preconditioner ([`SolverOptions::hierarchy_reuse`]).
+                let near = (shift / self.hier_shift[c] - 1.0).abs() <= SHIFT_REUSE;
+                let rebuilt = if near {
+                    self.vsolve[c].update_local(&self.vel[c], &no_null)?
+                } else {
+                    self.vsolve[c].update(&self.vel[c], &no_null)?;
+                    true
+                };
+                if rebuilt {
+                    self.hier_shift[c] = shift;
+                }
                 t_ops += t.elapsed().as_secs_f64();
-                updates += 1;
+                updates += usize::from(rebuilt);
             }
         }
         if ib_changed.iter().any(|&b| b) {
@@ -1260,9 +1280,9 @@ impl FluidSolver {
                 self.ib
                     .apply_pressure(&self.layout, &self.pbase, &mut self.pst, &self.pnull_base);
             let t = Instant::now();
-            self.psolve.update(&self.pst, &self.pnull)?;
+            let rebuilt = self.psolve.update_local(&self.pst, &self.pnull)?;
             t_ops += t.elapsed().as_secs_f64();
-            updates += 1;
+            updates += usize::from(rebuilt);
             self.fill_new_pressure_cells(&was_active);
             self.rot_scale =
                 self.ib
