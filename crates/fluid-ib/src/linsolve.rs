@@ -65,7 +65,6 @@ pub struct SolverOptions {
     pub velocity_guess_projection: bool,
     /// Relative residual tolerance of the pressure solve.
     pub pressure_tolerance: f64,
-
     /// Iteration cap (V-cycles or CG iterations) before [`FluidError::LinearSolveNotConverged`].
     pub max_iterations: usize,
     /// Pre- and post-smoothing red–black Gauss–Seidel sweeps per level.
