@@ -6,8 +6,8 @@
 
 use bench_cases::fluid::{
     BenchError, CAVITY_LENGTH, CavityConfig, ChannelDrive, LID_SPEED, MicrochannelConfig,
-    centreline_profiles, compare_profiles, microchannel_checks, parse_foam_vector_field,
-    parse_icofoam_log, run_cavity3d, run_microchannel,
+    PoreConfig, centreline_profiles, compare_profiles, microchannel_checks,
+    parse_foam_vector_field, parse_icofoam_log, pore_solver, run_cavity3d, run_microchannel,
 };
 use glam::DVec3;
 use validation::{Check, Tolerance, assert_checks};
@@ -342,4 +342,53 @@ fn microchannel_reaches_series_flow_rate_in_a_few_large_steps() {
             20,
         ));
     }
+}
+
+#[test]
+fn pore_channel_conserves_mass_and_drags_the_rod() {
+    // The pore case at h = 1 µm (60 × 20 × 20 cells), with the six-sphere rod moving: after
+    // the projection the flow rate is the same through the inlet, the throat and the outlet
+    // (incompressibility, to the pressure tolerance), the flow goes downstream, and the rod,
+    // slower than the fluid around it, is dragged downstream (F_x > 0).
+    let mut cfg = PoreConfig::issue(6);
+    cfg.spacing = 1e-6;
+    let mut s = pore_solver(&cfg).expect("pore solver");
+    let mut t = 0.0;
+    for _ in 0..8 {
+        t += s.advance_adaptive(&cfg.spheres_at(t)).expect("step");
+    }
+    let ch = cfg.channel;
+    let q: Vec<f64> = [0.0, 0.25 * ch.length, ch.throat_x, ch.length]
+        .iter()
+        .map(|&x| s.flow_rate(0, x).expect("flow rate"))
+        .collect();
+    let case = "pore channel h = 1 µm, 8 steps, 6 moving spheres";
+    let mut checks: Vec<Check> = q[1..]
+        .iter()
+        .map(|&qi| {
+            Check::new(
+                case,
+                "flow rate through a plane / through the inlet",
+                1.0,
+                qi / q[0],
+                Tolerance::Absolute(1e-6),
+            )
+        })
+        .collect();
+    checks.push(Check::new(
+        case,
+        "inlet flow rate (m³/s), downstream",
+        0.0,
+        q[0],
+        Tolerance::AtLeast,
+    ));
+    let fx: f64 = s.loads().iter().map(|l| l.force.x).sum();
+    checks.push(Check::new(
+        case,
+        "sum of sphere drag F_x (N), downstream",
+        0.0,
+        fx,
+        Tolerance::AtLeast,
+    ));
+    assert_checks(&checks);
 }
