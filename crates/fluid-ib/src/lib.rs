@@ -63,8 +63,8 @@ pub use bc::{BoundaryConditions, FaceBc, InflowProfile, duct_flow_rate, duct_vel
 pub use error::{FluidError, Result};
 pub use grid::{BoxFace, Grid};
 pub use ib::{HydroLoad, SphereKinematics};
-pub use linsolve::{LinearSolver, SolveStats, SolverKind, SolverOptions};
+pub use linsolve::{LinearSolver, SolveStats, SolverKind, SolverOptions, VelocityTolerance};
 pub use solver::{
-    FluidBuilder, FluidProperties, FluidSolver, Numerics, OuterCorrectors, PressureUpdate, SdfFn,
-    SignedDistance, StepStats, TimeScheme,
+    FluidBuilder, FluidProperties, FluidSolver, Numerics, OuterCorrectors, PhaseSeconds,
+    PressureUpdate, SdfFn, SignedDistance, StepStats, TimeScheme,
 };

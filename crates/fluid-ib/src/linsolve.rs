@@ -27,6 +27,20 @@ pub enum SolverKind {
     MgPcg,
 }
 
+/// What the momentum solves' relative tolerance is relative to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum VelocityTolerance {
+    /// `‖b_c − A_c u_c‖₂ ≤ tol ‖b_c‖₂` for each component `c` on its own: a component that
+    /// carries little of the flow (the cross-stream ones of a channel) is solved to a much
+    /// smaller absolute error than the main one.
+    PerComponent,
+    /// `‖b_c − A_c u_c‖₂ ≤ tol ‖(b_u, b_v, b_w)‖₂`: every component to the same absolute
+    /// residual, set by the whole momentum right-hand side (the flow's scale). The default;
+    /// in the pore channel it saves a third of the momentum iterations.
+    #[default]
+    Momentum,
+}
+
 /// Linear-solver settings shared by the four systems (u, v, w, pressure).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SolverOptions {
@@ -39,6 +53,16 @@ pub struct SolverOptions {
     pub direct_max_unknowns: usize,
     /// Relative residual tolerance `‖b − Ax‖₂ ≤ tol ‖b‖₂` of the momentum solves.
     pub velocity_tolerance: f64,
+    /// What `velocity_tolerance` is relative to.
+    #[serde(default)]
+    pub velocity_tolerance_scale: VelocityTolerance,
+    /// Initial guess of the momentum solves: the velocity extrapolated from the last two
+    /// steps plus the last step's projection correction `u*ⁿ − uⁿ` (the predicted velocity
+    /// differs from the projected one by `τ∇δp`, which changes little from step to step);
+    /// `false`: the extrapolated velocity alone. Halves the initial residual in the pore
+    /// channel (issue #13).
+    #[serde(default = "yes")]
+    pub velocity_guess_projection: bool,
     /// Relative residual tolerance of the pressure solve.
     pub pressure_tolerance: f64,
     /// Iteration cap (V-cycles or CG iterations) before [`FluidError::LinearSolveNotConverged`].
@@ -47,6 +71,16 @@ pub struct SolverOptions {
     pub smoothing_sweeps: usize,
     /// Coarsest multigrid level is solved directly once it has at most this many unknowns.
     pub coarse_max_unknowns: usize,
+    /// When only immersed-body rows change (spheres moved), the MG-PCG preconditioner's
+    /// coarse levels are rebuilt every this many changes and reused in between (CG iterates
+    /// with the current operator, so the solution is unchanged to the tolerance); 0 rebuilds
+    /// on every change.
+    #[serde(default = "reuse_default")]
+    pub hierarchy_reuse: usize,
+}
+
+fn reuse_default() -> usize {
+    8
 }
 
 impl Default for SolverOptions {
@@ -56,12 +90,19 @@ impl Default for SolverOptions {
             pressure: SolverKind::Auto,
             direct_max_unknowns: 40_000,
             velocity_tolerance: 1e-8,
+            velocity_tolerance_scale: VelocityTolerance::Momentum,
             pressure_tolerance: 1e-8,
+            velocity_guess_projection: true,
             max_iterations: 200,
             smoothing_sweeps: 2,
             coarse_max_unknowns: 4096,
+            hierarchy_reuse: reuse_default(),
         }
     }
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl SolverOptions {
@@ -113,6 +154,12 @@ pub trait LinearSolver: Send + Sync {
     fn name(&self) -> &'static str;
     /// Re-reads the coefficients of `a` (same pattern, changed values) and its null space.
     fn update(&mut self, a: &Stencil, null: &Nullspace) -> Result<()>;
+    /// Like [`LinearSolver::update`] for a change local to a few rows (immersed bodies that
+    /// moved): a solver whose setup only preconditions may keep it for a while (it solves
+    /// with the new `a` either way). Returns true if the setup was rebuilt.
+    fn update_local(&mut self, a: &Stencil, null: &Nullspace) -> Result<bool> {
+        self.update(a, null).map(|()| true)
+    }
     /// Solves `a x = b` to relative residual `tol`, starting from `x`.
     fn solve(
         &mut self,
@@ -395,6 +442,10 @@ pub struct Multigrid {
     b: Vec<f64>,
     /// Residual with the pocket entries zeroed (allocated only when there are pockets).
     rm: Vec<f64>,
+    /// [`SolverOptions::hierarchy_reuse`].
+    reuse: usize,
+    /// Local updates since the hierarchy was last built.
+    stale: usize,
 }
 
 impl Multigrid {
@@ -427,6 +478,8 @@ impl Multigrid {
             q: vec![0.0; n],
             b: vec![0.0; n],
             rm,
+            reuse: opt.hierarchy_reuse,
+            stale: 0,
         })
     }
 
@@ -558,7 +611,23 @@ impl LinearSolver for Multigrid {
         }
     }
 
+    fn update_local(&mut self, a: &Stencil, null: &Nullspace) -> Result<bool> {
+        // Reuse only a preconditioning hierarchy of a non-singular operator without pockets
+        // (a change of the floating components needs the new ones).
+        let simple = self.pcg
+            && !self.levels.is_empty()
+            && self.pockets.is_none()
+            && null.is_empty()
+            && self.null.is_empty();
+        if simple && self.stale < self.reuse {
+            self.stale += 1;
+            return Ok(false);
+        }
+        self.update(a, null).map(|()| true)
+    }
+
     fn update(&mut self, a: &Stencil, null: &Nullspace) -> Result<()> {
+        self.stale = 0;
         self.null = null.clone();
         let (pockets, levels) = Self::build(a, null, self.lap_scale, self.coarse_max)?;
         self.levels = levels;

@@ -19,13 +19,19 @@ use crate::bc::{BoundaryConditions, FaceBc};
 use crate::error::{FluidError, Result, positive};
 use crate::grid::{BoxFace, Grid, Layout, face_cells};
 use crate::ib::{HydroLoad, IbState, SphereKinematics};
-use crate::linsolve::{LinearSolver, SolveStats, SolverOptions, make_solver};
+use crate::linsolve::{LinearSolver, SolveStats, SolverOptions, VelocityTolerance, make_solver};
 use crate::mask::{BC_FIXED, IB, SOLID, UNKNOWN, crossing_fraction};
 pub use crate::mask::{SdfFn, SignedDistance};
-use crate::stencil::{Nullspace, Stencil};
+use crate::stencil::{Nullspace, Stencil, norm};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Largest relative change of the momentum operators' mass coefficient `a0/Δt` since their
+/// solvers' setup was built for which the setup may be reused (5 %: the mass term is
+/// `1/(ν Δt/h²)` of the diagonal at the steps of the coupled runs).
+const SHIFT_REUSE: f64 = 0.05;
 
 /// Fluid material properties.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -201,6 +207,35 @@ fn accumulate(a: SolveStats, b: SolveStats) -> SolveStats {
     }
 }
 
+/// Wall time spent in the phases of [`FluidSolver::advance`], summed over the steps since the
+/// solver was built or [`FluidSolver::reset_phase_seconds`] was called (s). For benchmarks:
+/// the split of a step's cost (issue #13).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct PhaseSeconds {
+    /// Steps measured.
+    pub steps: u64,
+    /// Whole `advance` calls.
+    pub total: f64,
+    /// Explicit advection term (ghost fill and flux).
+    pub advection: f64,
+    /// Momentum right-hand sides, initial guesses and the three implicit viscous solves.
+    pub viscous: f64,
+    /// Divergence, pressure solve, velocity correction and pressure update.
+    pub pressure: f64,
+    /// Immersed-body rows, loads and the operator updates the moving geometry causes
+    /// (solver refactorisations and multigrid rebuilds are in `operators`, a part of it).
+    pub ib: f64,
+    /// Solver refactorisations / multigrid hierarchy rebuilds (included in `ib`).
+    pub operators: f64,
+}
+
+impl PhaseSeconds {
+    /// `total − advection − viscous − pressure − ib`: CFL check, commit, divergence check.
+    pub fn other(&self) -> f64 {
+        self.total - self.advection - self.viscous - self.pressure - self.ib
+    }
+}
+
 /// Builder of a [`FluidSolver`]; `build` validates everything.
 pub struct FluidBuilder {
     grid: Option<Grid>,
@@ -332,6 +367,10 @@ pub struct FluidSolver {
     pub(crate) ustar: [Vec<f64>; 3],
     nl: [Vec<f64>; 3],
     nl_old: [Vec<f64>; 3],
+    /// The last step's predicted velocity u* before its projection (for the next guess).
+    star_prev: [Vec<f64>; 3],
+    /// True when `star_prev` belongs to the last step.
+    has_star: bool,
     pub(crate) rhs: [Vec<f64>; 3],
     pub(crate) p: Vec<f64>,
     dp: Vec<f64>,
@@ -344,8 +383,11 @@ pub struct FluidSolver {
     has_old: bool,
     has_nl_old: bool,
     vel_shift: f64,
+    /// Mass coefficient each momentum solver's setup was last built for.
+    hier_shift: [f64; 3],
     pub(crate) ib: IbState,
     stats: StepStats,
+    phase: PhaseSeconds,
     /// Force for the next step ([`FluidSolver::add_momentum`]).
     pending_force: DVec3,
 }
@@ -635,6 +677,8 @@ impl FluidSolver {
             u,
             nl: zeros(),
             nl_old: zeros(),
+            star_prev: zeros(),
+            has_star: false,
             rhs: zeros(),
             p: vec![0.0; ncell],
             dp: vec![0.0; ncell],
@@ -647,8 +691,10 @@ impl FluidSolver {
             has_old: false,
             has_nl_old: false,
             vel_shift: shift0,
+            hier_shift: [shift0; 3],
             ib,
             stats: StepStats::default(),
+            phase: PhaseSeconds::default(),
             pending_force: DVec3::ZERO,
         };
         // Initial pressure: the static pressures of open faces do not matter for a zero
@@ -707,6 +753,16 @@ impl FluidSolver {
     /// Report of the last step.
     pub fn last_stats(&self) -> &StepStats {
         &self.stats
+    }
+
+    /// Wall time per phase of the steps since build or the last reset.
+    pub fn phase_seconds(&self) -> &PhaseSeconds {
+        &self.phase
+    }
+
+    /// Restarts the phase timers.
+    pub fn reset_phase_seconds(&mut self) {
+        self.phase = PhaseSeconds::default();
     }
 
     /// Dimensions of the face array of velocity component `c` (x-fastest).
@@ -870,8 +926,9 @@ impl FluidSolver {
     pub fn memory_bytes(&self) -> usize {
         let nf: usize = (0..3).map(|c| self.u[c].len()).sum();
         let nc = self.p.len();
-        // u, u_old, ustar, nl, nl_old, rhs, padded; stencils (diag, 3w, vol, active) base+vel
-        let fields = 8 * nf * 7 + 8 * nc * 4;
+        // u, u_old, ustar, nl, nl_old, rhs, star_prev, padded; stencils (diag, 3w, vol,
+        // active) base+vel
+        let fields = 8 * nf * 8 + 8 * nc * 4;
         let st = 2 * (5 * 8 + 1) * nf + (5 * 8 + 1) * nc + nf;
         let solvers: usize = self.vsolve.iter().map(|s| s.memory_bytes()).sum::<usize>()
             + self.psolve.memory_bytes();
@@ -998,6 +1055,7 @@ impl FluidSolver {
     /// error the state is unchanged.
     pub fn advance(&mut self, dt: f64, spheres: &[SphereKinematics]) -> Result<()> {
         positive("advance.dt", dt)?;
+        let t_start = Instant::now();
         let h = self.layout.grid.spacing;
         let rho = self.fluid.density;
         let nu = self.fluid.kinematic_viscosity;
@@ -1034,14 +1092,20 @@ impl FluidSolver {
                 (1.0, 0.0)
             };
         let shift = a0 / dt;
-        let updates = self.prepare_operators(shift, spheres)?;
+        let t_ib = Instant::now();
+        let (updates, t_ops) = self.prepare_operators(shift, spheres)?;
+        let mut ph = self.phase;
+        ph.ib += t_ib.elapsed().as_secs_f64();
+        ph.operators += t_ops;
 
         // Advection N* = e0 Nⁿ + e1 Nⁿ⁻¹.
+        let t_adv = Instant::now();
         if self.num.advection {
             self.pad
                 .fill(&self.layout, &self.bc, &self.u, &self.face_override);
             advection(&self.layout, &self.pad, &mut self.nl);
         }
+        ph.advection += t_adv.elapsed().as_secs_f64();
 
         // Momentum right-hand sides and solves.
         let g = self.fluid.body_acceleration;
@@ -1050,14 +1114,18 @@ impl FluidSolver {
         let outer = self.num.outer;
         let mut last_loads: Vec<DVec3> = Vec::new();
         for iteration in 0..outer.max_iterations {
+            let t_visc = Instant::now();
             for c in 0..3 {
                 self.momentum_rhs(c, dt, a1, a2, e0, e1, g[c]);
                 self.apply_pending_force(c);
                 self.ib.set_rhs(c, &mut self.rhs[c], self.vel[c].fixed_diag);
-                // Initial guess: extrapolation of the last two steps (later outer iterations start
-                // from the last projected velocity).
+                // Initial guess: extrapolation of the last two steps (plus the last projection
+                // correction, `SolverOptions::velocity_guess_projection`); later outer iterations
+                // start from the last projected velocity.
                 let fd = self.layout.faces(c);
                 let xs = &mut self.ustar[c];
+                let corr =
+                    self.has_star && self.has_old && self.num.solvers.velocity_guess_projection;
                 for idx in 0..fd.len() {
                     if iteration > 0 && self.kind[c][idx] == UNKNOWN {
                         continue;
@@ -1065,8 +1133,13 @@ impl FluidSolver {
                     xs[idx] = match self.kind[c][idx] {
                         UNKNOWN => {
                             if self.has_old {
-                                self.u[c][idx]
-                                    + (dt / self.dt_old) * (self.u[c][idx] - self.u_old[c][idx])
+                                let e = self.u[c][idx]
+                                    + (dt / self.dt_old) * (self.u[c][idx] - self.u_old[c][idx]);
+                                if corr {
+                                    e + (self.star_prev[c][idx] - self.u[c][idx])
+                                } else {
+                                    e
+                                }
                             } else {
                                 self.u[c][idx]
                             }
@@ -1075,13 +1148,15 @@ impl FluidSolver {
                         _ => self.u[c][idx],
                     };
                 }
-                let tol = self.num.solvers.velocity_tolerance;
+            }
+            let tols = self.velocity_tolerances();
+            for c in 0..3 {
                 let name = ["u", "v", "w"][c];
                 let st = self.vsolve[c].solve(
                     &self.vel[c],
                     &self.rhs[c],
                     &mut self.ustar[c],
-                    tol,
+                    tols[c],
                     self.num.solvers.max_iterations,
                     name,
                 )?;
@@ -1094,7 +1169,10 @@ impl FluidSolver {
                 });
             }
 
+            ph.viscous += t_visc.elapsed().as_secs_f64();
+
             // Loads on immersed bodies from the discrete momentum balance (eq 4).
+            let t_loads = Instant::now();
             let inv_dt = 1.0 / dt;
             self.ib.compute_loads(
                 &self.layout,
@@ -1105,8 +1183,16 @@ impl FluidSolver {
                 (a0 * inv_dt, a1 * inv_dt, a2 * inv_dt),
                 rho,
             );
+            ph.ib += t_loads.elapsed().as_secs_f64();
+
+            if self.num.solvers.velocity_guess_projection {
+                for c in 0..3 {
+                    self.star_prev[c].copy_from_slice(&self.ustar[c]);
+                }
+            }
 
             // Projection.
+            let t_p = Instant::now();
             let tau = dt / (a0 * rho);
             self.divergence_of_star();
             for i in 0..self.prhs.len() {
@@ -1154,6 +1240,7 @@ impl FluidSolver {
                 }
             }
             self.pnull.project(&mut self.p);
+            ph.pressure += t_p.elapsed().as_secs_f64();
             if outer.max_iterations == 1 {
                 break;
             }
@@ -1185,6 +1272,7 @@ impl FluidSolver {
         }
         self.has_nl_old = self.num.advection;
         self.has_old = true;
+        self.has_star = true;
         self.dt_old = dt;
         self.time += dt;
         self.step += 1;
@@ -1199,14 +1287,37 @@ impl FluidSolver {
             max_divergence: maxdiv,
             operator_updates: updates,
         };
+        ph.steps += 1;
+        ph.total += t_start.elapsed().as_secs_f64();
+        self.phase = ph;
         Ok(())
+    }
+
+    /// Relative tolerances of the u, v, w solves (against each component's own right-hand
+    /// side) that realise [`SolverOptions::velocity_tolerance_scale`].
+    fn velocity_tolerances(&self) -> [f64; 3] {
+        let tol = self.num.solvers.velocity_tolerance;
+        match self.num.solvers.velocity_tolerance_scale {
+            VelocityTolerance::PerComponent => [tol; 3],
+            VelocityTolerance::Momentum => {
+                let n = [0, 1, 2].map(|c| norm(&self.rhs[c]));
+                let all = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+                n.map(|nc| if nc > 0.0 { tol * all / nc } else { tol })
+            }
+        }
     }
 
     /// Sets the mass coefficient of the momentum operators, rebuilds the immersed-body rows
     /// and the pressure operator when the geometry changed, and refactorises / rebuilds the
-    /// solvers that need it. Returns the number of operator updates.
-    fn prepare_operators(&mut self, shift: f64, spheres: &[SphereKinematics]) -> Result<usize> {
+    /// solvers that need it. Returns the number of operator updates and the seconds spent in
+    /// the solver updates.
+    fn prepare_operators(
+        &mut self,
+        shift: f64,
+        spheres: &[SphereKinematics],
+    ) -> Result<(usize, f64)> {
         let mut updates = 0;
+        let mut t_ops = 0.0;
         let mut dirty = [false; 3];
         if shift != self.vel_shift {
             for c in 0..3 {
@@ -1227,8 +1338,22 @@ impl FluidSolver {
         let no_null = Nullspace::default();
         for c in 0..3 {
             if dirty[c] || ib_changed[c] {
-                self.vsolve[c].update(&self.vel[c], &no_null)?;
-                updates += 1;
+                let t = Instant::now();
+                // A small change of the mass coefficient (adaptive Δt drifting with the
+                // flow) is, like moved bodies, a small change of the operator: the solver
+                // may keep its preconditioner ([`SolverOptions::hierarchy_reuse`]).
+                let near = (shift / self.hier_shift[c] - 1.0).abs() <= SHIFT_REUSE;
+                let rebuilt = if near {
+                    self.vsolve[c].update_local(&self.vel[c], &no_null)?
+                } else {
+                    self.vsolve[c].update(&self.vel[c], &no_null)?;
+                    true
+                };
+                if rebuilt {
+                    self.hier_shift[c] = shift;
+                }
+                t_ops += t.elapsed().as_secs_f64();
+                updates += usize::from(rebuilt);
             }
         }
         if ib_changed.iter().any(|&b| b) {
@@ -1236,14 +1361,16 @@ impl FluidSolver {
             self.pnull =
                 self.ib
                     .apply_pressure(&self.layout, &self.pbase, &mut self.pst, &self.pnull_base);
-            self.psolve.update(&self.pst, &self.pnull)?;
-            updates += 1;
+            let t = Instant::now();
+            let rebuilt = self.psolve.update_local(&self.pst, &self.pnull)?;
+            t_ops += t.elapsed().as_secs_f64();
+            updates += usize::from(rebuilt);
             self.fill_new_pressure_cells(&was_active);
             self.rot_scale =
                 self.ib
                     .schur_scaling(&self.layout, &self.base, &self.vel, &self.pbase, &self.kind);
         }
-        Ok(updates)
+        Ok((updates, t_ops))
     }
 
     /// `out[i] = q(high cell) − q(low cell)` along the face row `(j, k)` of component `c`
