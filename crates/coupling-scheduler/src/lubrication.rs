@@ -82,8 +82,8 @@ impl Lubrication {
         Ok(())
     }
 
-    /// Beyond this surface gap (m) the correction is below 1e-4 of Stokes drag and skipped:
-    /// `δ_g √(1/(2·1e-4·…))` bounded generously by `30 δ_g`.
+    /// Surface gap (m) beyond which the correction is skipped: `30 δ_g`, where it is below
+    /// 1e-4 of the Stokes drag (it falls off as `(9/16) a δ_g² / (δ (a + δ)²)`).
     pub fn range(&self, h: f64) -> f64 {
         30.0 * self.grid_gap * h
     }
