@@ -86,16 +86,10 @@ impl DemSystem {
             let r = k0..k0 + n;
             let (force, torque) = (&force[r.clone()], &torque[r.clone()]);
             let (kick, fixity) = (&kick[r.clone()], &fixity[r.clone()]);
-            let drag_kick = if drag_kick.is_empty() {
-                &[][..]
-            } else {
-                &drag_kick[r.clone()]
-            };
-            let tensor_kick = if tensor_kick.is_empty() {
-                &[][..]
-            } else {
-                &tensor_kick[r.clone()]
-            };
+            let (drag_kick, tensor_kick) = (
+                optional_block(drag_kick, r.clone()),
+                optional_block(tensor_kick, r.clone()),
+            );
             let (radius, mass, material) = (&radius[r.clone()], &mass[r.clone()], &material[r]);
             for i in 0..n {
                 let drag = drag_kick.get(i).copied();
@@ -304,16 +298,10 @@ impl DemSystem {
             let r = k0..k0 + n;
             let (ef, et, weight) = (&ef[r.clone()], &et[r.clone()], &weight[r.clone()]);
             let (kicks, fixity) = (&kicks[r.clone()], &fixity[r.clone()]);
-            let drag_kick = if drag_kick.is_empty() {
-                &[][..]
-            } else {
-                &drag_kick[r.clone()]
-            };
-            let tensor_kick = if tensor_kick.is_empty() {
-                &[][..]
-            } else {
-                &tensor_kick[r.clone()]
-            };
+            let (drag_kick, tensor_kick) = (
+                optional_block(drag_kick, r.clone()),
+                optional_block(tensor_kick, r.clone()),
+            );
             let (pos, rad) = (&pos[r.clone()], &rad[r]);
             let mut bad = false;
             // Spheres i0.. of the block whose contact sums `cf`, `ct` are final.
@@ -387,4 +375,10 @@ fn bond_sum(bonds: &[Bond], of: &[(usize, bool)]) -> (DVec3, DVec3) {
         }
     }
     (ff, tt)
+}
+
+/// The block `r` of a per-sphere array that is empty when unused (the drag kicks without a
+/// drag): the slice, or empty.
+fn optional_block<T>(v: &[T], r: std::ops::Range<usize>) -> &[T] {
+    if v.is_empty() { &[] } else { &v[r] }
 }
