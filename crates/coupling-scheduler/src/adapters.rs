@@ -6,9 +6,7 @@ use dem_bonds::DemSystem;
 use fluid_ib::{BoxFace, FluidSolver, SphereKinematics};
 use glam::{DMat3, DVec3};
 
-use crate::interface::{
-    FluidSide, LinearisedLoad, Load, ParticleSide, SideError, SphereState, sdf_normal,
-};
+use crate::interface::{FluidSide, LinearisedLoad, Load, ParticleSide, SideError, SphereState};
 use crate::lubrication::WallGap;
 
 /// The fluid side: a `fluid_ib::FluidSolver` and (optionally) the static walls it was built
@@ -198,9 +196,9 @@ impl FluidSide for FluidIbSide {
         self.solver.grid().spacing
     }
 
-    /// Each no-slip or moving box face and each wall of the geometry on its own (the nearest
-    /// point of each), normals exact for the faces and by central differences of the wall's
-    /// signed distance otherwise.
+    /// Each no-slip or moving box face, and every face, edge and vertex of the geometry's walls
+    /// within range (`geometry::Shape::for_each_contact`, the DEM's wall-contact query), all
+    /// with exact normals.
     fn wall_gaps(&self, x: DVec3, a: f64, range: f64, out: &mut Vec<WallGap>) {
         out.clear();
         let g = self.solver.grid();
@@ -217,12 +215,12 @@ impl FluidSide for FluidIbSide {
         }
         if let Some(geo) = &self.walls {
             for w in &geo.walls {
-                let d = w.shape.signed_distance(x);
-                if d.is_finite() && d - a <= range {
-                    if let Some(normal) = sdf_normal(|p| w.shape.signed_distance(p), x, a) {
-                        out.push(WallGap { gap: d - a, normal });
-                    }
-                }
+                w.shape.for_each_contact(x, a + range, &mut |c| {
+                    out.push(WallGap {
+                        gap: c.distance - a,
+                        normal: c.normal,
+                    })
+                });
             }
         }
     }

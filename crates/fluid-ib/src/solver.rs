@@ -360,23 +360,7 @@ impl FluidSolver {
             // Projection.
             let t_p = Instant::now();
             let tau = dt / (a0 * rho);
-            self.divergence_of_star();
-            for i in 0..self.prhs.len() {
-                self.prhs[i] = if self.pst.active[i] {
-                    -self.div[i] / tau
-                } else {
-                    0.0
-                };
-            }
-            self.dp.iter_mut().for_each(|v| *v = 0.0);
-            let st = self.psolve.solve(
-                &self.pst,
-                &self.prhs,
-                &mut self.dp,
-                self.num.solvers.pressure_tolerance,
-                self.num.solvers.max_iterations,
-                "pressure",
-            )?;
+            let st = self.solve_pressure_increment(tau)?;
             pstats = accumulate(pstats, st);
             if self.dp.iter().any(|x| !x.is_finite()) {
                 return Err(FluidError::NonFinite {
@@ -712,6 +696,28 @@ impl FluidSolver {
     }
 
     /// `div[cell] = Σ_faces A u·n` of `ustar` (m³/s).
+    /// The projection's pressure solve: `∇²δp = ∇·u*/τ` on the active cells (`div` of `u*`
+    /// computed here), `δp` from zero. Returns the solve report.
+    fn solve_pressure_increment(&mut self, tau: f64) -> Result<SolveStats> {
+        self.divergence_of_star();
+        for i in 0..self.prhs.len() {
+            self.prhs[i] = if self.pst.active[i] {
+                -self.div[i] / tau
+            } else {
+                0.0
+            };
+        }
+        self.dp.iter_mut().for_each(|v| *v = 0.0);
+        self.psolve.solve(
+            &self.pst,
+            &self.prhs,
+            &mut self.dp,
+            self.num.solvers.pressure_tolerance,
+            self.num.solvers.max_iterations,
+            "pressure",
+        )
+    }
+
     fn divergence_of_star(&mut self) {
         Self::divergence(&self.layout, &self.ustar, &mut self.div);
     }
@@ -807,23 +813,7 @@ impl FluidSolver {
         for c in 0..3 {
             self.ustar[c].copy_from_slice(&self.u[c]);
         }
-        self.divergence_of_star();
-        for i in 0..self.prhs.len() {
-            self.prhs[i] = if self.pst.active[i] {
-                -self.div[i]
-            } else {
-                0.0
-            };
-        }
-        self.dp.iter_mut().for_each(|v| *v = 0.0);
-        let st = self.psolve.solve(
-            &self.pst,
-            &self.prhs,
-            &mut self.dp,
-            self.num.solvers.pressure_tolerance,
-            self.num.solvers.max_iterations,
-            "pressure",
-        )?;
+        let st = self.solve_pressure_increment(1.0)?;
         self.correct_star(1.0);
         for c in 0..3 {
             std::mem::swap(&mut self.u[c], &mut self.ustar[c]);
