@@ -149,17 +149,18 @@ impl FluidSide for FluidIbSide {
     }
 
     fn stable_dt(&self, spheres: &[SphereState]) -> f64 {
-        // The solver's CFL step from its field, and the spheres' surface speeds (eq 10).
+        // The solver's CFL step from its field (eq 10, with advection), and the spheres'
+        // surface speeds: a sphere moves at most `cfl_target` cells per step whether or not
+        // the flow is advected (in Stokes flow this is the only limit: the immersed boundary
+        // is placed where the sphere is at the step's start).
         let mut dt = self.solver.stable_dt();
         let num = self.solver.numerics();
-        if num.advection {
-            let s = spheres
-                .iter()
-                .map(|s| s.velocity.length() + s.omega.length() * s.radius)
-                .fold(0.0, f64::max);
-            if s > 0.0 {
-                dt = dt.min(num.cfl_target * self.solver.grid().spacing / s);
-            }
+        let s = spheres
+            .iter()
+            .map(|s| s.velocity.length() + s.omega.length() * s.radius)
+            .fold(0.0, f64::max);
+        if s > 0.0 {
+            dt = dt.min(num.cfl_target * self.solver.grid().spacing / s);
         }
         dt
     }

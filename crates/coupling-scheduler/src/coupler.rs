@@ -294,15 +294,22 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
         let mu = self.fluid.viscosity();
         // CFL with each sphere's velocity plus its Stokes settling slip `(m − ρ_f V) g / 6πμa`
         // (the speed it will reach within a few τ_p, so a run from rest is not planned with a
-        // step its first interval would violate).
+        // step its first interval would violate); for a sphere slower than the fluid at its
+        // centre, the fluid's velocity there plus the slip (it follows the flow within a few
+        // τ_p: a rod released at rest into a Stokes flow).
         let g = self.particles.gravity();
         let predicted: Vec<SphereState> = self
             .spheres
             .iter()
             .map(|s| {
                 let c = Resistance::stokes(mu, s.radius).translational;
+                let slip = (s.mass - rho * s.volume()) * g / c;
+                let u = self.fluid.velocity_at(s.position);
                 let mut p = *s;
-                p.velocity += (s.mass - rho * s.volume()) * g / c;
+                if u.is_finite() && u.length() > s.velocity.length() {
+                    p.velocity = u;
+                }
+                p.velocity += slip;
                 p
             })
             .collect();

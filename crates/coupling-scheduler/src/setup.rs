@@ -24,6 +24,12 @@ pub struct FluidSpec {
     pub density: f64,
     /// Dynamic viscosity μ (Pa s), > 0.
     pub viscosity: f64,
+    /// Stokes limit (default false): the advective term of eq 1 is dropped, for flows at
+    /// Re ≪ 1 (state the Reynolds number of the case; validation D3/D4 run at rod Reynolds
+    /// numbers γ̇L²/ν = 0.02). The interval is then limited by the spheres' motion
+    /// (`coupling.cfl` cells per interval) and `coupling.fluid_step`'s cap, not by the flow.
+    #[serde(default)]
+    pub stokes: bool,
 }
 
 /// The fluid grid: a uniform MAC grid over the domain box.
@@ -117,9 +123,9 @@ pub struct CouplingSpec {
     pub outer_correctors: OuterCorrectors,
 }
 
-/// The fluid's outer iterations in coupled runs: up to 50, until every sphere's force changed
-/// by less than 1e-3 of the largest (measured: 18 after a sphere starts from rest, 1–3 in
-/// a developed run; `docs/coupling.md`).
+/// The fluid's outer iterations in coupled runs: up to 20, until every sphere's force changed
+/// by less than 1e-2 of the largest between two iterations (measured at 1e-3: 18 after a
+/// sphere starts from rest, 1–3 in a developed run; `docs/coupling.md`).
 pub const COUPLED_OUTER: OuterCorrectors = OuterCorrectors {
     max_iterations: 20,
     load_tolerance: 1e-2,
@@ -288,6 +294,7 @@ impl CoupledSpec {
         let h = self.spacing(lo, hi);
         let grid = Grid::fit(lo, hi, h).map_err(|e| invalid("grid", h, e.to_string()))?;
         let numerics = Numerics {
+            advection: !self.fluid.stokes,
             cfl_target: self.coupling.cfl,
             cfl_max: 1.0_f64.max(self.coupling.cfl),
             outer: self.coupling.outer_correctors,

@@ -27,3 +27,26 @@ fn d7_clog() {
 fn d5_lubrication() {
     assert_checks(&cases::d5_lubrication());
 }
+
+#[test]
+fn d3_jeffery_4_spheres() {
+    let (n, c, f) = cases::rods::D3_GRIDS[0];
+    assert_checks(&cases::rods::d3_rod(n, c, f));
+}
+
+#[test]
+fn d3_jeffery_6_spheres() {
+    let (n, c, f) = cases::rods::D3_GRIDS[1];
+    assert_checks(&cases::rods::d3_rod(n, c, f));
+}
+
+#[test]
+fn d3_jeffery_8_spheres() {
+    let (n, c, f) = cases::rods::D3_GRIDS[2];
+    assert_checks(&cases::rods::d3_rod(n, c, f));
+}
+
+#[test]
+fn d4_bending() {
+    assert_checks(&cases::rods::d4_bending());
+}

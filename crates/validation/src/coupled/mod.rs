@@ -13,6 +13,9 @@
 //!   `Ω = γ̇/2` (3 %) and translation with the local fluid (≤ 0.03 γ̇a) at CI ≥ 50 τ_p; the strict
 //!   scheme diverges even at 0.1 τ_p (the explicit added-mass instability, measured), so it
 //!   cannot serve as the reference there.
+//! * D3, D4 — bonded rods in Couette shear, the fluid in its Stokes limit ([`rods`]): a stiff
+//!   rod's Jeffery orbit (one r_e fits φ(t); r_e within 3 % between two grids), and a
+//!   flexible rod's bending over three decades of E_b (monotone; straight → bent).
 //! * D5 — a sphere approaching a plane wall: the resolved force plus the lubrication
 //!   correction against Brenner's (1961) exact series, 10 %, held at gaps 0.05a–1a; and the
 //!   coupled free approach at CI ≫ τ_p (velocity vs the quasi-steady one, 10 %).
@@ -30,6 +33,8 @@ use fluid_ib::{BoundaryConditions, BoxFace, FaceBc, FluidProperties, FluidSolver
 use glam::DVec3;
 
 use crate::{Check, Tolerance};
+
+pub mod rods;
 
 /// Water.
 const RHO_F: f64 = 1000.0;
@@ -64,7 +69,7 @@ pub fn strict_fixed(ci: f64) -> CouplerConfig {
 
 /// A contact material soft enough for a Rayleigh step of ~1e-8 s at µm radii (contacts are
 /// off in these cases; eq 11 still sets the DEM step).
-fn soft_contact() -> contact_hertz::Material {
+pub(crate) fn soft_contact() -> contact_hertz::Material {
     contact_hertz::Material {
         youngs_modulus: 1e7,
         poisson_ratio: 0.3,
@@ -138,6 +143,8 @@ pub struct SettlingRun {
     pub stopped: Option<String>,
     /// Wall seconds of the run.
     pub seconds: f64,
+    /// Simulated seconds of the run.
+    pub simulated: f64,
 }
 
 /// D1 at density ratio `ratio`: a sphere of radius 1 µm in a periodic cube of 24³ cells
@@ -195,6 +202,7 @@ pub fn d1_run(ratio: f64, config: CouplerConfig, intervals: usize) -> SettlingRu
         solid_fraction: vol / l.powi(3),
         stopped,
         seconds: t0.elapsed().as_secs_f64(),
+        simulated: c.time(),
     }
 }
 
@@ -207,6 +215,7 @@ pub fn d1_tau(ratio: f64) -> f64 {
 pub fn d1_settling() -> Vec<Check> {
     let mut v = Vec::new();
     let mut large_at_10 = f64::NAN;
+    let mut cost_at_10 = f64::NAN;
     for ratio in [0.8, 1.1, 2.0, 10.0] {
         let case = format!(
             "D1 sphere settling, periodic cube, rho_p/rho_f = {ratio}, large-interval (d/h = 8)"
@@ -220,6 +229,7 @@ pub fn d1_settling() -> Vec<Check> {
         let last = r.history.last().copied().unwrap_or(f64::NAN);
         if ratio == 10.0 {
             large_at_10 = last;
+            cost_at_10 = r.seconds / r.simulated;
         }
         v.push(Check::new(
             case.clone(),
@@ -277,7 +287,10 @@ pub fn d1_settling() -> Vec<Check> {
     let s = d1_run(10.0, strict_fixed(0.5 * tau10), 30);
     v.push(Check::new(
         "D1 sphere settling, rho_p/rho_f = 10, strict CI = 0.5 tau_p vs large-interval",
-        "strict settling speed / U_Stokes after 30 intervals vs the large-interval value",
+        format!(
+            "strict settling speed / U_Stokes after 30 intervals vs the large-interval value (wall time per simulated second, strict / large = {:.0})",
+            (s.seconds / s.simulated) / cost_at_10
+        ),
         large_at_10,
         s.history.last().copied().unwrap_or(f64::NAN),
         Tolerance::Relative(0.02),
@@ -309,16 +322,9 @@ pub struct ShearRun {
     pub seconds: f64,
 }
 
-/// D2: a neutrally buoyant sphere (a = 1 µm, d/h = 8) near the centre of a plane Couette flow
-/// between walls at y = 0 and y = 8a moving at ∓U/2 (γ̇ = U/8a, U = 1 mm/s), periodic in x and z
-/// over 6a, started from rest in the linear profile; `intervals` coupling intervals.
-pub fn d2_run(config: CouplerConfig, intervals: usize) -> ShearRun {
-    let t0 = std::time::Instant::now();
-    let (nx, ny, nz) = (24usize, 32usize, 24usize);
-    let (lx, ly) = (nx as f64 * H, ny as f64 * H);
-    let u = 1e-3;
-    let gamma = u / ly;
-    let bc = BoundaryConditions::walls()
+/// Plane Couette flow along x: walls y = 0 and y = H sliding at ∓`u`/2, periodic in x and z.
+pub(crate) fn couette(u: f64) -> BoundaryConditions {
+    BoundaryConditions::walls()
         .periodic(0)
         .periodic(2)
         .with(
@@ -332,7 +338,19 @@ pub fn d2_run(config: CouplerConfig, intervals: usize) -> ShearRun {
             FaceBc::MovingWall {
                 velocity: DVec3::new(0.5 * u, 0.0, 0.0),
             },
-        );
+        )
+}
+
+/// D2: a neutrally buoyant sphere (a = 1 µm, d/h = 8) near the centre of a plane Couette flow
+/// between walls at y = 0 and y = 8a moving at ∓U/2 (γ̇ = U/8a, U = 1 mm/s), periodic in x and z
+/// over 6a, started from rest in the linear profile; `intervals` coupling intervals.
+pub fn d2_run(config: CouplerConfig, intervals: usize) -> ShearRun {
+    let t0 = std::time::Instant::now();
+    let (nx, ny, nz) = (24usize, 32usize, 24usize);
+    let (lx, ly) = (nx as f64 * H, ny as f64 * H);
+    let u = 1e-3;
+    let gamma = u / ly;
+    let bc = couette(u);
     let mut solver = FluidSolver::builder()
         .grid(Grid::new(DVec3::ZERO, [nx, ny, nz], H).expect("grid"))
         .fluid(FluidProperties::new(RHO_F, MU / RHO_F))
@@ -849,6 +867,8 @@ pub fn d5_lubrication() -> Vec<Check> {
 pub fn all() -> Vec<Check> {
     let mut v = d1_settling();
     v.extend(d2_shear());
+    v.extend(rods::d3_jeffery());
+    v.extend(rods::d4_bending());
     v.extend(d5_lubrication());
     v.extend(d6_wall_shear());
     v.extend(d7_clog());
