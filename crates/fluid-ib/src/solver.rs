@@ -48,6 +48,17 @@ pub use config::{
 /// `1/(ν Δt/h²)` of the diagonal at the steps of the coupled runs).
 const SHIFT_REUSE: f64 = 0.05;
 
+/// Coefficients of one step: the BDF time derivative `(a0 uⁿ⁺¹ + a1 uⁿ + a2 uⁿ⁻¹)/Δt` and
+/// the advection extrapolation `N* = e0 Nⁿ + e1 Nⁿ⁻¹`.
+#[derive(Debug, Clone, Copy)]
+struct StepCoefficients {
+    a0: f64,
+    a1: f64,
+    a2: f64,
+    e0: f64,
+    e1: f64,
+}
+
 /// The incompressible Navier–Stokes solver with static walls and immersed spheres.
 pub struct FluidSolver {
     pub(crate) layout: Layout,
@@ -222,9 +233,43 @@ impl FluidSolver {
     pub fn advance(&mut self, dt: f64, spheres: &[SphereKinematics]) -> Result<()> {
         positive("advance.dt", dt)?;
         let t_start = Instant::now();
+        let cfl = self.check_cfl(dt, spheres)?;
+        self.ib
+            .validate_spheres(&self.layout, self.walls.as_deref(), spheres)?;
+        let k = self.step_coefficients(dt);
+        let shift = k.a0 / dt;
+        let t_ib = Instant::now();
+        let (updates, t_ops) = self.prepare_operators(shift, spheres)?;
+        let mut ph = self.phase;
+        ph.ib += t_ib.elapsed().as_secs_f64();
+        ph.operators += t_ops;
+
+        let t_adv = Instant::now();
+        self.advection_term();
+        ph.advection += t_adv.elapsed().as_secs_f64();
+
+        let (vstats, pstats) = self.outer_iterations(dt, k, &mut ph)?;
+
+        self.commit(dt, spheres);
+        let maxdiv = self.max_divergence();
+        self.stats = StepStats {
+            dt,
+            cfl,
+            velocity: vstats,
+            pressure: pstats,
+            max_divergence: maxdiv,
+            operator_updates: updates,
+        };
+        ph.steps += 1;
+        ph.total += t_start.elapsed().as_secs_f64();
+        self.phase = ph;
+        Ok(())
+    }
+
+    /// The advective CFL number of a step `dt` (eq 10, sum form; 0 without advection), or
+    /// [`FluidError::CflViolated`] above `Numerics::cfl_max`.
+    fn check_cfl(&self, dt: f64, spheres: &[SphereKinematics]) -> Result<f64> {
         let h = self.layout.grid.spacing;
-        let rho = self.fluid.density;
-        let nu = self.fluid.kinematic_viscosity;
         let mut cfl = 0.0;
         if self.num.advection {
             let s = self
@@ -241,8 +286,13 @@ impl FluidSolver {
                 });
             }
         }
-        self.ib
-            .validate_spheres(&self.layout, self.walls.as_deref(), spheres)?;
+        Ok(cfl)
+    }
+
+    /// The BDF2 coefficients of a step `dt` after one of `dt_old` (backward Euler on the first
+    /// step or with [`TimeScheme::BackwardEuler`]) and the weights of the advection
+    /// extrapolation.
+    fn step_coefficients(&self, dt: f64) -> StepCoefficients {
         let bdf2 = self.has_old && self.num.time_scheme == TimeScheme::Bdf2;
         let (a0, a1, a2) = if bdf2 {
             let w = dt / self.dt_old;
@@ -257,98 +307,39 @@ impl FluidSolver {
             } else {
                 (1.0, 0.0)
             };
-        let shift = a0 / dt;
-        let t_ib = Instant::now();
-        let (updates, t_ops) = self.prepare_operators(shift, spheres)?;
-        let mut ph = self.phase;
-        ph.ib += t_ib.elapsed().as_secs_f64();
-        ph.operators += t_ops;
+        StepCoefficients { a0, a1, a2, e0, e1 }
+    }
 
-        // Advection N* = e0 Nⁿ + e1 Nⁿ⁻¹.
-        let t_adv = Instant::now();
+    /// The advection term `Nⁿ` of the current velocity (the step uses
+    /// `N* = e0 Nⁿ + e1 Nⁿ⁻¹`); nothing without advection.
+    fn advection_term(&mut self) {
         if self.num.advection {
             self.pad
                 .fill(&self.layout, &self.bc, &self.u, &self.face_override);
             advection(&self.layout, &self.pad, &mut self.nl);
         }
-        ph.advection += t_adv.elapsed().as_secs_f64();
+    }
 
-        // Momentum right-hand sides and solves.
-        let g = self.fluid.body_acceleration;
+    /// The outer pressure-correction iterations of one step ([`Numerics::outer`]): momentum
+    /// predictor, loads, projection and pressure update, until the loads (or, without
+    /// bodies, the pressure) settle. Returns the solve reports summed over the iterations.
+    fn outer_iterations(
+        &mut self,
+        dt: f64,
+        k: StepCoefficients,
+        ph: &mut PhaseSeconds,
+    ) -> Result<([SolveStats; 3], SolveStats)> {
         let mut vstats = [SolveStats::default(); 3];
         let mut pstats = SolveStats::default();
         let outer = self.num.outer;
         let mut last_loads: Vec<DVec3> = Vec::new();
         for iteration in 0..outer.max_iterations {
             let t_visc = Instant::now();
-            for c in 0..3 {
-                self.momentum_rhs(c, dt, a1, a2, e0, e1, g[c]);
-                self.apply_pending_force(c);
-                self.ib.set_rhs(c, &mut self.rhs[c], self.vel[c].fixed_diag);
-                // Initial guess: extrapolation of the last two steps (plus the last projection
-                // correction, `SolverOptions::velocity_guess_projection`); later outer iterations
-                // start from the last projected velocity.
-                let fd = self.layout.faces(c);
-                let xs = &mut self.ustar[c];
-                let corr =
-                    self.has_star && self.has_old && self.num.solvers.velocity_guess_projection;
-                for idx in 0..fd.len() {
-                    if iteration > 0 && self.kind[c][idx] == UNKNOWN {
-                        continue;
-                    }
-                    xs[idx] = match self.kind[c][idx] {
-                        UNKNOWN => {
-                            if self.has_old {
-                                let e = self.u[c][idx]
-                                    + (dt / self.dt_old) * (self.u[c][idx] - self.u_old[c][idx]);
-                                if corr {
-                                    e + (self.star_prev[c][idx] - self.u[c][idx])
-                                } else {
-                                    e
-                                }
-                            } else {
-                                self.u[c][idx]
-                            }
-                        }
-                        IB => self.rhs[c][idx] / self.vel[c].fixed_diag,
-                        _ => self.u[c][idx],
-                    };
-                }
-            }
-            let tols = self.velocity_tolerances();
-            for c in 0..3 {
-                let name = ["u", "v", "w"][c];
-                let st = self.vsolve[c].solve(
-                    &self.vel[c],
-                    &self.rhs[c],
-                    &mut self.ustar[c],
-                    tols[c],
-                    self.num.solvers.max_iterations,
-                    name,
-                )?;
-                vstats[c] = accumulate(vstats[c], st);
-            }
-            if self.ustar.iter().any(|v| v.iter().any(|x| !x.is_finite())) {
-                return Err(FluidError::NonFinite {
-                    field: "velocity",
-                    step: self.step + 1,
-                });
-            }
-
+            self.momentum_predictor(iteration, dt, k, &mut vstats)?;
             ph.viscous += t_visc.elapsed().as_secs_f64();
 
-            // Loads on immersed bodies from the discrete momentum balance (eq 4).
             let t_loads = Instant::now();
-            let inv_dt = 1.0 / dt;
-            self.ib.compute_loads(
-                &self.layout,
-                &self.base,
-                &self.ustar,
-                &self.u,
-                &self.u_old,
-                (a0 * inv_dt, a1 * inv_dt, a2 * inv_dt),
-                rho,
-            );
+            self.body_loads(dt, k);
             ph.ib += t_loads.elapsed().as_secs_f64();
 
             if self.num.solvers.velocity_guess_projection {
@@ -357,62 +348,179 @@ impl FluidSolver {
                 }
             }
 
-            // Projection.
             let t_p = Instant::now();
-            let tau = dt / (a0 * rho);
-            let st = self.solve_pressure_increment(tau)?;
+            let (st, dmax, pmax) = self.projection(dt, k.a0)?;
             pstats = accumulate(pstats, st);
-            if self.dp.iter().any(|x| !x.is_finite()) {
-                return Err(FluidError::NonFinite {
-                    field: "pressure",
-                    step: self.step + 1,
-                });
-            }
-            self.correct_star(tau);
-            // Pressure update.
-            let chi = if self.num.pressure_update == PressureUpdate::Rotational {
-                rho * nu / (h * h * h)
-            } else {
-                0.0
-            };
-            if chi != 0.0 {
-                for &(i, sc) in &self.rot_scale {
-                    self.div[i] /= sc;
-                }
-            }
-            let (mut dmax, mut pmax) = (0.0f64, 0.0f64);
-            for i in 0..self.p.len() {
-                if self.pst.active[i] {
-                    let d = self.dp[i] - chi * self.div[i];
-                    self.p[i] += d;
-                    dmax = dmax.max(d.abs());
-                    pmax = pmax.max(self.p[i].abs());
-                }
-            }
-            self.pnull.project(&mut self.p);
             ph.pressure += t_p.elapsed().as_secs_f64();
             if outer.max_iterations == 1 {
                 break;
             }
-            // Converged when the loads (or, without bodies, the pressure) settled.
-            let loads: Vec<DVec3> = self.ib.body_forces().collect();
-            let settled = if loads.is_empty() {
-                dmax <= outer.load_tolerance * pmax
-            } else {
-                let scale = loads.iter().map(|f| f.length()).fold(0.0, f64::max);
-                iteration > 0
-                    && loads
-                        .iter()
-                        .zip(&last_loads)
-                        .all(|(a, b)| (*a - *b).length() <= outer.load_tolerance * scale)
-            };
-            last_loads = loads;
-            if settled {
+            if self.outer_settled(iteration, dmax, pmax, &mut last_loads) {
                 break;
             }
         }
+        Ok((vstats, pstats))
+    }
 
-        // Commit.
+    /// The momentum predictor: right-hand sides, initial guesses and the u, v, w solves
+    /// for `u*` (reports added to `vstats`).
+    fn momentum_predictor(
+        &mut self,
+        iteration: u32,
+        dt: f64,
+        k: StepCoefficients,
+        vstats: &mut [SolveStats; 3],
+    ) -> Result<()> {
+        let g = self.fluid.body_acceleration;
+        for c in 0..3 {
+            self.momentum_rhs(c, dt, k.a1, k.a2, k.e0, k.e1, g[c]);
+            self.apply_pending_force(c);
+            self.ib.set_rhs(c, &mut self.rhs[c], self.vel[c].fixed_diag);
+            self.momentum_guess(c, iteration, dt);
+        }
+        let tols = self.velocity_tolerances();
+        for c in 0..3 {
+            let name = ["u", "v", "w"][c];
+            let st = self.vsolve[c].solve(
+                &self.vel[c],
+                &self.rhs[c],
+                &mut self.ustar[c],
+                tols[c],
+                self.num.solvers.max_iterations,
+                name,
+            )?;
+            vstats[c] = accumulate(vstats[c], st);
+        }
+        if self.ustar.iter().any(|v| v.iter().any(|x| !x.is_finite())) {
+            return Err(FluidError::NonFinite {
+                field: "velocity",
+                step: self.step + 1,
+            });
+        }
+        Ok(())
+    }
+
+    /// Initial guess of the component-`c` solve: extrapolation of the last two steps (plus
+    /// the last projection correction, `SolverOptions::velocity_guess_projection`); later
+    /// outer iterations start from the last projected velocity.
+    fn momentum_guess(&mut self, c: usize, iteration: u32, dt: f64) {
+        let fd = self.layout.faces(c);
+        let xs = &mut self.ustar[c];
+        let corr = self.has_star && self.has_old && self.num.solvers.velocity_guess_projection;
+        for idx in 0..fd.len() {
+            if iteration > 0 && self.kind[c][idx] == UNKNOWN {
+                continue;
+            }
+            xs[idx] = match self.kind[c][idx] {
+                UNKNOWN => {
+                    if self.has_old {
+                        let e = self.u[c][idx]
+                            + (dt / self.dt_old) * (self.u[c][idx] - self.u_old[c][idx]);
+                        if corr {
+                            e + (self.star_prev[c][idx] - self.u[c][idx])
+                        } else {
+                            e
+                        }
+                    } else {
+                        self.u[c][idx]
+                    }
+                }
+                IB => self.rhs[c][idx] / self.vel[c].fixed_diag,
+                _ => self.u[c][idx],
+            };
+        }
+    }
+
+    /// Loads on the immersed bodies from the discrete momentum balance of `u*` (eq 4).
+    fn body_loads(&mut self, dt: f64, k: StepCoefficients) {
+        let inv_dt = 1.0 / dt;
+        self.ib.compute_loads(
+            &self.layout,
+            &self.base,
+            &self.ustar,
+            &self.u,
+            &self.u_old,
+            (k.a0 * inv_dt, k.a1 * inv_dt, k.a2 * inv_dt),
+            self.fluid.density,
+        );
+    }
+
+    /// The projection of `u*` (pressure-increment solve and velocity correction) and the
+    /// pressure update; returns the solve report and the largest pressure change and
+    /// pressure.
+    fn projection(&mut self, dt: f64, a0: f64) -> Result<(SolveStats, f64, f64)> {
+        let tau = dt / (a0 * self.fluid.density);
+        let st = self.solve_pressure_increment(tau)?;
+        if self.dp.iter().any(|x| !x.is_finite()) {
+            return Err(FluidError::NonFinite {
+                field: "pressure",
+                step: self.step + 1,
+            });
+        }
+        self.correct_star(tau);
+        let (dmax, pmax) = self.update_pressure();
+        Ok((st, dmax, pmax))
+    }
+
+    /// `pⁿ⁺¹ = pⁿ + δp − χ ∇·u*` on the active cells (`χ = μ/h³` in the rotational form,
+    /// Jacobi-scaled in cells cut by bodies; 0 in the standard form); returns the largest
+    /// |change| and |pressure|.
+    fn update_pressure(&mut self) -> (f64, f64) {
+        let h = self.layout.grid.spacing;
+        let rho = self.fluid.density;
+        let nu = self.fluid.kinematic_viscosity;
+        let chi = if self.num.pressure_update == PressureUpdate::Rotational {
+            rho * nu / (h * h * h)
+        } else {
+            0.0
+        };
+        if chi != 0.0 {
+            for &(i, sc) in &self.rot_scale {
+                self.div[i] /= sc;
+            }
+        }
+        let (mut dmax, mut pmax) = (0.0f64, 0.0f64);
+        for i in 0..self.p.len() {
+            if self.pst.active[i] {
+                let d = self.dp[i] - chi * self.div[i];
+                self.p[i] += d;
+                dmax = dmax.max(d.abs());
+                pmax = pmax.max(self.p[i].abs());
+            }
+        }
+        self.pnull.project(&mut self.p);
+        (dmax, pmax)
+    }
+
+    /// True when the outer iterations have converged: the body forces changed by at most
+    /// `load_tolerance` of the largest since the last iteration (kept in `last_loads`) or,
+    /// without bodies, the pressure change is within `load_tolerance` of the pressure.
+    fn outer_settled(
+        &self,
+        iteration: u32,
+        dmax: f64,
+        pmax: f64,
+        last_loads: &mut Vec<DVec3>,
+    ) -> bool {
+        let outer = self.num.outer;
+        let loads: Vec<DVec3> = self.ib.body_forces().collect();
+        let settled = if loads.is_empty() {
+            dmax <= outer.load_tolerance * pmax
+        } else {
+            let scale = loads.iter().map(|f| f.length()).fold(0.0, f64::max);
+            iteration > 0
+                && loads
+                    .iter()
+                    .zip(&*last_loads)
+                    .all(|(a, b)| (*a - *b).length() <= outer.load_tolerance * scale)
+        };
+        *last_loads = loads;
+        settled
+    }
+
+    /// Commits the step: `u*` becomes `uⁿ⁺¹` (the old fields shift back), time and step
+    /// advance, the pending force is spent and the bodies take the new kinematics.
+    fn commit(&mut self, dt: f64, spheres: &[SphereKinematics]) {
         for c in 0..3 {
             std::mem::swap(&mut self.u_old[c], &mut self.u[c]);
             std::mem::swap(&mut self.u[c], &mut self.ustar[c]);
@@ -428,19 +536,6 @@ impl FluidSolver {
         self.step += 1;
         self.pending_force = DVec3::ZERO;
         self.ib.commit(spheres);
-        let maxdiv = self.max_divergence();
-        self.stats = StepStats {
-            dt,
-            cfl,
-            velocity: vstats,
-            pressure: pstats,
-            max_divergence: maxdiv,
-            operator_updates: updates,
-        };
-        ph.steps += 1;
-        ph.total += t_start.elapsed().as_secs_f64();
-        self.phase = ph;
-        Ok(())
     }
 
     /// Relative tolerances of the u, v, w solves (against each component's own right-hand
@@ -695,7 +790,6 @@ impl FluidSolver {
         }
     }
 
-    /// `div[cell] = Σ_faces A u·n` of `ustar` (m³/s).
     /// The projection's pressure solve: `∇²δp = ∇·u*/τ` on the active cells (`div` of `u*`
     /// computed here), `δp` from zero. Returns the solve report.
     fn solve_pressure_increment(&mut self, tau: f64) -> Result<SolveStats> {
@@ -718,6 +812,7 @@ impl FluidSolver {
         )
     }
 
+    /// `div[cell] = Σ_faces A u·n` of `ustar` (m³/s).
     fn divergence_of_star(&mut self) {
         Self::divergence(&self.layout, &self.ustar, &mut self.div);
     }
