@@ -460,7 +460,38 @@ impl IbState {
             self.spheres = spheres.to_vec();
             return [false; 3];
         }
-        // Restore.
+        self.restore_rows(base, vel, kind);
+        let had_rows = self.rows.inside.iter().any(|v| !v.is_empty());
+        if self.static_rows.is_none() && !self.statics.is_empty() {
+            self.static_rows = Some(self.build_static_rows(layout, base, kind));
+        }
+        let mut rows = self.static_rows.clone().unwrap_or_default();
+        for c in 0..3 {
+            for r in &rows.inside[c] {
+                kind[c][r.idx] = IB;
+                self.owner[c][r.idx] = r.body;
+            }
+        }
+        self.build_sphere_rows(layout, base, kind, spheres, &mut rows);
+        self.apply_rows(vel, &rows);
+        self.rows = rows;
+        self.applied_once = true;
+        self.applied_geometry = geometry;
+        self.spheres = spheres.to_vec();
+        let has_rows = self.rows.inside.iter().any(|v| !v.is_empty())
+            || self.rows.closure.iter().any(|v| !v.is_empty());
+        let changed = has_rows || had_rows;
+        [changed; 3]
+    }
+
+    /// Restores the rows and links of the last [`IbState::apply`] to the body-free operators
+    /// and face kinds.
+    fn restore_rows(
+        &mut self,
+        base: &[Stencil; 3],
+        vel: &mut [Stencil; 3],
+        kind: &mut [Vec<u8>; 3],
+    ) {
         for c in 0..3 {
             for r in &self.rows.inside[c] {
                 kind[c][r.idx] = UNKNOWN;
@@ -476,11 +507,20 @@ impl IbState {
             vel[c as usize].w[d as usize][i] = base[c as usize].w[d as usize][i];
         }
         self.touched_w.clear();
-        let had_rows = self.rows.inside.iter().any(|v| !v.is_empty());
+    }
 
-        // Static bodies: rows computed once.
-        if self.static_rows.is_none() && !self.statics.is_empty() {
-            let mut rows = Rows::default();
+    /// The rows of the static bodies (computed once: they never move) and each body's torque
+    /// reference, the centroid of its interior faces. The face marks are undone; they are
+    /// re-applied with the sphere rows.
+    fn build_static_rows(
+        &mut self,
+        layout: &Layout,
+        base: &[Stencil; 3],
+        kind: &mut [Vec<u8>; 3],
+    ) -> Rows {
+        let mut rows = Rows::default();
+        // All interior faces of every body first, then the closures around them.
+        for inside_pass in [true, false] {
             for (bi, b) in self.statics.iter_mut().enumerate() {
                 let body = Body::Static(b.sdf.as_ref());
                 let mut sum = DVec3::ZERO;
@@ -499,50 +539,37 @@ impl IbState {
                         &all,
                         c,
                         &mut rows,
-                        true,
+                        inside_pass,
                     );
                     for r in &rows.inside[c][before..] {
                         sum += layout.face_pos(c, fd.ijk(r.idx));
                         cnt += 1.0;
                     }
                 }
-                b.centre = if cnt > 0.0 { sum / cnt } else { DVec3::ZERO };
-            }
-            for (bi, b) in self.statics.iter().enumerate() {
-                let body = Body::Static(b.sdf.as_ref());
-                for c in 0..3 {
-                    let fd = layout.faces(c);
-                    let all = [0, 1, 2].map(|a| (0..fd.n[a]).collect::<Vec<usize>>());
-                    Self::build_rows_for(
-                        layout,
-                        base,
-                        kind,
-                        &mut self.owner,
-                        &body,
-                        bi as u32,
-                        &all,
-                        c,
-                        &mut rows,
-                        false,
-                    );
+                if inside_pass {
+                    b.centre = if cnt > 0.0 { sum / cnt } else { DVec3::ZERO };
                 }
             }
-            // Undo the marks; they are re-applied below with the sphere rows.
-            for c in 0..3 {
-                for r in &rows.inside[c] {
-                    kind[c][r.idx] = UNKNOWN;
-                    self.owner[c][r.idx] = u32::MAX;
-                }
-            }
-            self.static_rows = Some(rows);
         }
-        let mut rows = self.static_rows.clone().unwrap_or_default();
         for c in 0..3 {
             for r in &rows.inside[c] {
-                kind[c][r.idx] = IB;
-                self.owner[c][r.idx] = r.body;
+                kind[c][r.idx] = UNKNOWN;
+                self.owner[c][r.idx] = u32::MAX;
             }
         }
+        rows
+    }
+
+    /// Adds the rows of the spheres (interior faces of all of them first, then the closures)
+    /// to `rows` and drops the closures whose face became interior to another body.
+    fn build_sphere_rows(
+        &mut self,
+        layout: &Layout,
+        base: &[Stencil; 3],
+        kind: &mut [Vec<u8>; 3],
+        spheres: &[SphereKinematics],
+        rows: &mut Rows,
+    ) {
         let ns = self.statics.len() as u32;
         for pass in [true, false] {
             for (si, s) in spheres.iter().enumerate() {
@@ -560,7 +587,7 @@ impl IbState {
                         id,
                         &cand,
                         c,
-                        &mut rows,
+                        rows,
                         pass,
                     );
                 }
@@ -570,7 +597,12 @@ impl IbState {
             let kc = &kind[c];
             rows.closure[c].retain(|r| kc[r.idx] != IB);
         }
-        // Apply to the operators.
+    }
+
+    /// Writes `rows` into the momentum operators: interior faces become fixed identity rows
+    /// (their links removed and remembered in `touched_w`), closures add `κ (1/θ − 1)` to
+    /// the diagonal.
+    fn apply_rows(&mut self, vel: &mut [Stencil; 3], rows: &Rows) {
         for c in 0..3 {
             let st = &mut vel[c];
             for r in &rows.inside[c] {
@@ -594,14 +626,6 @@ impl IbState {
             }
             st.finalize();
         }
-        self.rows = rows;
-        self.applied_once = true;
-        self.applied_geometry = geometry;
-        self.spheres = spheres.to_vec();
-        let has_rows = self.rows.inside.iter().any(|v| !v.is_empty())
-            || self.rows.closure.iter().any(|v| !v.is_empty());
-        let changed = has_rows || had_rows;
-        [changed; 3]
     }
 
     /// Rebuilds the pressure operator from `pbase` with the faces inside bodies removed (the
