@@ -40,94 +40,99 @@ fn main() {
     }
     let threads: usize = env("RODFLOW_THREADS", 1);
     let case: String = env("RODFLOW_CASE", "cavity".to_string());
-    if case == "channel" {
-        let mut cfg = MicrochannelConfig::issue();
-        cfg.advection = env("RODFLOW_ADVECTION", 1) == 1;
-        cfg.dt_max = env("RODFLOW_DT_MAX", cfg.dt_max);
-        cfg.length = env("RODFLOW_LENGTH", cfg.length);
-        let f = run_microchannel(&cfg, threads).expect("microchannel");
-        println!("{f:?}");
-        println!(
-            "Q error {:.4e}; explicit-viscosity steps for the same simulated time: {:.3e}",
-            f.relative_error(),
-            f.simulated_time / f.explicit_dt_limit
-        );
-        return;
+    match case.as_str() {
+        "channel" => channel(threads),
+        "pore-steps" => pore_steps(),
+        "pore" => pore(threads),
+        "helmholtz" => helmholtz(env("RODFLOW_N", 64)),
+        "wake" => wake(),
+        "kernels" => kernels(env("RODFLOW_N", 64)),
+        "stats" => cavity_stats(),
+        _ => cavity(threads),
     }
-    if case == "pore-steps" {
-        // Per-step solver reports of the pore channel (one thread).
-        let mut cfg = PoreConfig::issue(env("RODFLOW_SPHERES", 6));
-        solver_env(&mut cfg.solvers);
-        let mut s = pore_solver(&cfg).expect("pore");
-        let mut t = 0.0;
-        for step in 1..=env("RODFLOW_STEPS", 30) {
-            t += s.advance_adaptive(&cfg.spheres_at(t)).expect("step");
+}
+
+/// `RODFLOW_CASE=channel`: the issue's microchannel to steady state.
+fn channel(threads: usize) {
+    let mut cfg = MicrochannelConfig::issue();
+    cfg.advection = env("RODFLOW_ADVECTION", 1) == 1;
+    cfg.dt_max = env("RODFLOW_DT_MAX", cfg.dt_max);
+    cfg.length = env("RODFLOW_LENGTH", cfg.length);
+    let f = run_microchannel(&cfg, threads).expect("microchannel");
+    println!("{f:?}");
+    println!(
+        "Q error {:.4e}; explicit-viscosity steps for the same simulated time: {:.3e}",
+        f.relative_error(),
+        f.simulated_time / f.explicit_dt_limit
+    );
+}
+
+/// `RODFLOW_CASE=pore-steps`: per-step solver reports of the pore channel (one thread).
+fn pore_steps() {
+    let mut cfg = PoreConfig::issue(env("RODFLOW_SPHERES", 6));
+    solver_env(&mut cfg.solvers);
+    let mut s = pore_solver(&cfg).expect("pore");
+    let mut t = 0.0;
+    for step in 1..=env("RODFLOW_STEPS", 30) {
+        t += s.advance_adaptive(&cfg.spheres_at(t)).expect("step");
+        let st = s.last_stats();
+        let q = s.flow_rate(0, 0.0).expect("q");
+        println!(
+            "step {step}: dt {:.3e} Q {q:.6e}; u its {:?} r0 {:.2e} {:.2e} {:.2e}; p its {} r0 {:.2e}",
+            st.dt,
+            st.velocity.map(|v| v.iterations),
+            st.velocity[0].initial_residual,
+            st.velocity[1].initial_residual,
+            st.velocity[2].initial_residual,
+            st.pressure.iterations,
+            st.pressure.initial_residual
+        );
+    }
+}
+
+/// `RODFLOW_CASE=pore`: the pore channel's figures and phase split.
+fn pore(threads: usize) {
+    let mut cfg = PoreConfig::issue(env("RODFLOW_SPHERES", 6));
+    cfg.steps = env("RODFLOW_STEPS", cfg.steps);
+    cfg.warmup_steps = env("RODFLOW_WARMUP", cfg.warmup_steps);
+    solver_env(&mut cfg.solvers);
+    let f = run_pore(&cfg, threads).expect("pore");
+    println!("{f:?}");
+    let p = f.phases;
+    println!(
+        "pore {} spheres: {:.4e} cell-steps/s, {:.3} s/step, cpu {:.3} s/step; its/solve: velocity {:.2}, pressure {:.2}; split: advection {:.3}, viscous {:.3}, pressure {:.3}, ib {:.3} (operators {:.3}), other {:.3}",
+        f.spheres,
+        f.cell_steps_per_second,
+        f.step_seconds / f.steps as f64,
+        f.step_cpu_seconds.unwrap_or(f64::NAN) / f.steps as f64,
+        f.velocity_iterations,
+        f.pressure_iterations,
+        p.advection / p.total,
+        p.viscous / p.total,
+        p.pressure / p.total,
+        p.ib / p.total,
+        p.operators / p.total,
+        p.other() / p.total
+    );
+}
+
+/// `RODFLOW_CASE=stats`: per-step solver reports of the anchor cavity (one thread).
+fn cavity_stats() {
+    let cfg = CavityConfig::anchor();
+    let mut s = cavity3d_solver(&cfg).expect("cavity");
+    for step in 1..=cfg.steps {
+        s.advance(cfg.dt, &[]).expect("step");
+        if step <= 3 || step % 20 == 0 {
             let st = s.last_stats();
-            let q = s.flow_rate(0, 0.0).expect("q");
-            println!(
-                "step {step}: dt {:.3e} Q {q:.6e}; u its {:?} r0 {:.2e} {:.2e} {:.2e}; p its {} r0 {:.2e}",
-                st.dt,
-                st.velocity.map(|v| v.iterations),
-                st.velocity[0].initial_residual,
-                st.velocity[1].initial_residual,
-                st.velocity[2].initial_residual,
-                st.pressure.iterations,
-                st.pressure.initial_residual
-            );
+            println!("step {step}: velocity {:?}", st.velocity);
+            println!("step {step}: pressure {:?}", st.pressure);
         }
-        return;
     }
-    if case == "pore" {
-        let mut cfg = PoreConfig::issue(env("RODFLOW_SPHERES", 6));
-        cfg.steps = env("RODFLOW_STEPS", cfg.steps);
-        cfg.warmup_steps = env("RODFLOW_WARMUP", cfg.warmup_steps);
-        solver_env(&mut cfg.solvers);
-        let f = run_pore(&cfg, threads).expect("pore");
-        println!("{f:?}");
-        let p = f.phases;
-        println!(
-            "pore {} spheres: {:.4e} cell-steps/s, {:.3} s/step, cpu {:.3} s/step; its/solve: velocity {:.2}, pressure {:.2}; split: advection {:.3}, viscous {:.3}, pressure {:.3}, ib {:.3} (operators {:.3}), other {:.3}",
-            f.spheres,
-            f.cell_steps_per_second,
-            f.step_seconds / f.steps as f64,
-            f.step_cpu_seconds.unwrap_or(f64::NAN) / f.steps as f64,
-            f.velocity_iterations,
-            f.pressure_iterations,
-            p.advection / p.total,
-            p.viscous / p.total,
-            p.pressure / p.total,
-            p.ib / p.total,
-            p.operators / p.total,
-            p.other() / p.total
-        );
-        return;
-    }
-    if case == "helmholtz" {
-        helmholtz(env("RODFLOW_N", 64));
-        return;
-    }
-    if case == "wake" {
-        wake();
-        return;
-    }
-    if case == "kernels" {
-        kernels(env("RODFLOW_N", 64));
-        return;
-    }
-    if case == "stats" {
-        // Per-step solver reports of the anchor cavity (one thread).
-        let cfg = CavityConfig::anchor();
-        let mut s = cavity3d_solver(&cfg).expect("cavity");
-        for step in 1..=cfg.steps {
-            s.advance(cfg.dt, &[]).expect("step");
-            if step <= 3 || step % 20 == 0 {
-                let st = s.last_stats();
-                println!("step {step}: velocity {:?}", st.velocity);
-                println!("step {step}: pressure {:?}", st.pressure);
-            }
-        }
-        return;
-    }
+}
+
+/// The default case: the anchor cavity's figures, with icoFoam's when `RODFLOW_FOAMLOG` /
+/// `RODFLOW_FOAM` name its log / field.
+fn cavity(threads: usize) {
     let mut cfg = CavityConfig::anchor();
     cfg.n = env("RODFLOW_N", cfg.n);
     cfg.steps = env("RODFLOW_STEPS", cfg.steps);
