@@ -4,9 +4,10 @@ use fluid_ib::bc::BoundaryConditions;
 use fluid_ib::error::Result;
 use fluid_ib::grid::Grid;
 use fluid_ib::ib::SphereKinematics;
-use fluid_ib::solver::{FluidProperties, FluidSolver, Numerics};
+use fluid_ib::solver::FluidProperties;
 use glam::DVec3;
 
+use super::common::{run_failed, stokes_builder};
 use crate::{Check, Tolerance};
 
 /// Zick & Homsy (1982) drag factors of a simple-cubic array (REFERENCES.md C4).
@@ -43,15 +44,7 @@ pub fn c4_periodic_array_at(n: usize, c: f64, offset: DVec3) -> Result<ArrayResu
     let mut fl = FluidProperties::new(rho, nu);
     let g = 1.0;
     fl.body_acceleration = DVec3::new(g, 0.0, 0.0);
-    let mut s = FluidSolver::builder()
-        .grid(grid)
-        .fluid(fl)
-        .boundary_conditions(bc)
-        .numerics(Numerics {
-            advection: false,
-            ..Numerics::default()
-        })
-        .build()?;
+    let mut s = stokes_builder(grid, fl, bc).build()?;
     let sp = SphereKinematics::at_rest(DVec3::splat(0.5 * l) + offset * h, a);
     let dt = 100.0 * l * l / nu;
     let ftot = rho * g * l * l * l;
@@ -103,13 +96,7 @@ pub fn c4_periodic_array() -> Vec<Check> {
                     Tolerance::Relative(1e-3),
                 ));
             }
-            Err(e) => v.push(Check::new(
-                case,
-                format!("run failed: {e}"),
-                kref,
-                f64::NAN,
-                Tolerance::Relative(0.03),
-            )),
+            Err(e) => v.push(run_failed(case, e, kref, Tolerance::Relative(0.03))),
         }
     }
     v

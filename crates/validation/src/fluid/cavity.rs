@@ -6,6 +6,7 @@ use fluid_ib::grid::{BoxFace, Grid};
 use fluid_ib::solver::{FluidProperties, FluidSolver};
 use glam::DVec3;
 
+use super::common::run_failed;
 use crate::{Check, Tolerance};
 
 /// Ghia, Ghia & Shin (1982) Re = 100: `u(0.5, y)` (REFERENCES.md C2).
@@ -125,13 +126,7 @@ pub fn c2_cavity_checks(n: usize, tol: f64) -> Vec<Check> {
                 Tolerance::Absolute(tol),
             ),
         ],
-        Err(e) => vec![Check::new(
-            case,
-            format!("run failed: {e}"),
-            0.0,
-            f64::NAN,
-            Tolerance::Absolute(tol),
-        )],
+        Err(e) => vec![run_failed(case, e, 0.0, Tolerance::Absolute(tol))],
     }
 }
 

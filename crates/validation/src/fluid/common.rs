@@ -1,8 +1,16 @@
 //! Closed-form references and helpers shared by the fluid cases: the observed order of
 //! convergence, Blake's wall Stokeslet and the far fields of a translating sphere near a wall
-//! and in unbounded fluid, Faxén's wall factor.
+//! and in unbounded fluid, Faxén's wall factor; the set-up the Stokes cases share (the
+//! builder without advection, the water solver, the far field on the faces away from the
+//! wall) and the row of a failed run.
 
+use fluid_ib::bc::BoundaryConditions;
+use fluid_ib::error::Result;
+use fluid_ib::grid::{BoxFace, Grid};
+use fluid_ib::solver::{FluidBuilder, FluidProperties, FluidSolver, Numerics};
 use glam::DVec3;
+
+use crate::{Check, Tolerance};
 
 /// Observed order `log2(e1/e2)` from errors at spacings h and h/2.
 pub(super) fn order(e_coarse: f64, e_fine: f64) -> f64 {
@@ -81,4 +89,74 @@ pub fn stokes_sphere_far_field(x: DVec3, x0: DVec3, f: DVec3, mu: f64, a: f64) -
     let st = f / l + r * rf / (l * l * l);
     let quad = (f / (l * l * l) - 3.0 * r * rf / l.powi(5)) * (a * a / 3.0);
     (st + quad) / (8.0 * std::f64::consts::PI * mu)
+}
+
+/// The builder the Stokes cases share: `grid`, `fluid` and the box-face conditions `bc`,
+/// default numerics without advection.
+pub(super) fn stokes_builder(
+    grid: Grid,
+    fluid: FluidProperties,
+    bc: BoundaryConditions,
+) -> FluidBuilder {
+    FluidSolver::builder()
+        .grid(grid)
+        .fluid(fluid)
+        .boundary_conditions(bc)
+        .numerics(Numerics {
+            advection: false,
+            ..Numerics::default()
+        })
+}
+
+/// Imposes [`blake_sphere_far_field`] of a sphere of radius `a` at `centre` (force `f` on
+/// the fluid, viscosity `mu`) on the five box faces other than the wall `y = 0`.
+pub(super) fn set_wall_far_field(
+    s: &mut FluidSolver,
+    centre: DVec3,
+    f: DVec3,
+    mu: f64,
+    a: f64,
+) -> Result<()> {
+    for face in [
+        BoxFace::XMin,
+        BoxFace::XMax,
+        BoxFace::YMax,
+        BoxFace::ZMin,
+        BoxFace::ZMax,
+    ] {
+        s.set_face_velocity(face, |x| blake_sphere_far_field(x, centre, f, mu, a))?;
+    }
+    Ok(())
+}
+
+/// The row of a case whose run failed: "run failed: `error`", measured NaN.
+pub(super) fn run_failed(
+    case: impl Into<String>,
+    error: impl std::fmt::Display,
+    reference: f64,
+    tolerance: Tolerance,
+) -> Check {
+    Check::new(
+        case,
+        format!("run failed: {error}"),
+        reference,
+        f64::NAN,
+        tolerance,
+    )
+}
+
+/// A Stokes solver for water (ρ = 1000 kg/m³, ν = 1e-6 m²/s) on `grid` with the default wall
+/// box faces (the far-field cases impose their faces' velocities every step); returns it with
+/// ν and μ.
+pub(super) fn water_stokes(grid: Grid) -> Result<(FluidSolver, f64, f64)> {
+    let rho = 1000.0;
+    let nu = 1e-6;
+    let mu = rho * nu;
+    let s = stokes_builder(
+        grid,
+        FluidProperties::new(rho, nu),
+        BoundaryConditions::walls(),
+    )
+    .build()?;
+    Ok((s, nu, mu))
 }

@@ -7,6 +7,7 @@ use fluid_ib::solver::{FluidProperties, FluidSolver};
 use geometry::{FreeSide, Shape};
 use glam::DVec3;
 
+use super::common::run_failed;
 use crate::{Check, Tolerance};
 
 /// Result of the Schäfer–Turek 2D-1 run.
@@ -127,13 +128,7 @@ pub fn c3_cylinder_checks(ny: usize) -> Vec<Check> {
                 Tolerance::Absolute(0.01),
             ),
         ],
-        Err(e) => vec![Check::new(
-            case,
-            format!("run failed: {e}"),
-            5.5795,
-            f64::NAN,
-            Tolerance::Relative(0.02),
-        )],
+        Err(e) => vec![run_failed(case, e, 5.5795, Tolerance::Relative(0.02))],
     }
 }
 

@@ -3,13 +3,12 @@
 use fluid_ib::bc::{BoundaryConditions, FaceBc, duct_flow_rate};
 use fluid_ib::error::Result;
 use fluid_ib::grid::{BoxFace, Grid};
-use fluid_ib::solver::{FluidProperties, FluidSolver, Numerics};
+use fluid_ib::solver::FluidProperties;
 use geometry::{FreeSide, Shape};
 use glam::DVec3;
 
+use super::common::{order, run_failed, stokes_builder};
 use crate::{Check, Tolerance};
-
-use super::common::order;
 
 /// How the C1 duct flow is driven and walled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -83,14 +82,7 @@ pub fn c1_duct_at(n_short: usize, case: DuctCase) -> Result<DuctResult> {
     };
     let mut fluid = FluidProperties::new(rho, nu);
     fluid.body_acceleration = DVec3::new(g, 0.0, 0.0);
-    let mut b_ = FluidSolver::builder()
-        .grid(grid)
-        .fluid(fluid)
-        .boundary_conditions(bc)
-        .numerics(Numerics {
-            advection: false,
-            ..Numerics::default()
-        });
+    let mut b_ = stokes_builder(grid, fluid, bc);
     if let Some(w) = walls {
         b_ = b_.walls(w);
     }
@@ -128,11 +120,10 @@ pub fn c1_duct_case(case: DuctCase) -> Vec<Check> {
         (Ok(a), Ok(b), Ok(c)) => (a, b, c),
         (a, b, c) => {
             let e = [a.err(), b.err(), c.err()].into_iter().flatten().next();
-            return vec![Check::new(
+            return vec![run_failed(
                 name,
-                format!("run failed: {e:?}"),
+                format!("{e:?}"),
                 1.0,
-                f64::NAN,
                 Tolerance::Relative(0.01),
             )];
         }

@@ -2,15 +2,14 @@
 //! a sphere moving across cells.
 
 use fluid_ib::error::Result;
-use fluid_ib::grid::{BoxFace, Grid};
+use fluid_ib::grid::Grid;
 use fluid_ib::ib::SphereKinematics;
-use fluid_ib::solver::{FluidProperties, FluidSolver, Numerics};
 use glam::DVec3;
 
 use crate::{Check, Tolerance};
 
 use super::array::c4_periodic_array_at;
-use super::common::{blake_sphere_far_field, faxen_factor};
+use super::common::{faxen_factor, run_failed, set_wall_far_field, water_stokes};
 
 /// Smoothness (issue 3): drag factor of the c = 0.216 array with the sphere shifted by
 /// 0, ¼, ½, ¾ of a cell along x and by ½ cell along the diagonal; returns
@@ -43,17 +42,7 @@ pub fn smoothness_moving() -> Result<(f64, f64)> {
     let nxz = (8.0 * a / h).round() as usize + 3;
     let ny = ((hw + 4.0 * a) / h).round() as usize;
     let grid = Grid::new(DVec3::ZERO, [nxz, ny, nxz], h)?;
-    let rho = 1000.0;
-    let nu = 1e-6;
-    let mu = rho * nu;
-    let mut s = FluidSolver::builder()
-        .grid(grid)
-        .fluid(FluidProperties::new(rho, nu))
-        .numerics(Numerics {
-            advection: false,
-            ..Numerics::default()
-        })
-        .build()?;
+    let (mut s, nu, mu) = water_stokes(grid)?;
     let l = grid.lengths();
     let start = DVec3::new(0.5 * l.x - 1.5 * h, hw, 0.5 * l.z + 0.31 * h);
     let uvel = 1e-6;
@@ -70,15 +59,7 @@ pub fn smoothness_moving() -> Result<(f64, f64)> {
             sp.position.x += uvel * dt_move;
         }
         let centre = sp.position;
-        for face in [
-            BoxFace::XMin,
-            BoxFace::XMax,
-            BoxFace::YMax,
-            BoxFace::ZMin,
-            BoxFace::ZMax,
-        ] {
-            s.set_face_velocity(face, |x| blake_sphere_far_field(x, centre, f, mu, a))?;
-        }
+        set_wall_far_field(&mut s, centre, f, mu, a)?;
         s.advance(if moving { dt_move } else { dt_rest }, &[sp])?;
         f = -s.loads()[0].force;
         if moving {
@@ -109,13 +90,7 @@ pub fn smoothness() -> Vec<Check> {
             d,
             Tolerance::AtMost,
         )),
-        Err(e) => v.push(Check::new(
-            case,
-            format!("run failed: {e}"),
-            0.01,
-            f64::NAN,
-            Tolerance::AtMost,
-        )),
+        Err(e) => v.push(run_failed(case, e, 0.01, Tolerance::AtMost)),
     }
     let case = "IB smoothness (sphere moving across cells)";
     match smoothness_moving() {
@@ -135,13 +110,7 @@ pub fn smoothness() -> Vec<Check> {
                 Tolerance::AtMost,
             ));
         }
-        Err(e) => v.push(Check::new(
-            case,
-            format!("run failed: {e}"),
-            0.01,
-            f64::NAN,
-            Tolerance::AtMost,
-        )),
+        Err(e) => v.push(run_failed(case, e, 0.01, Tolerance::AtMost)),
     }
     v
 }

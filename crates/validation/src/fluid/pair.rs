@@ -3,12 +3,10 @@
 use fluid_ib::error::Result;
 use fluid_ib::grid::{BoxFace, Grid};
 use fluid_ib::ib::SphereKinematics;
-use fluid_ib::solver::{FluidProperties, FluidSolver, Numerics};
 use glam::DVec3;
 
+use super::common::{run_failed, stokes_sphere_far_field, water_stokes};
 use crate::{Check, Tolerance};
-
-use super::common::stokes_sphere_far_field;
 
 /// Two touching spheres (centre distance 2a) translating along their line of centres in
 /// unbounded Stokes flow: drag per sphere / (6πμaU) (Stimson & Jeffery, Proc. R. Soc. A 111
@@ -18,17 +16,7 @@ pub fn touching_pair_at(a_h: f64, box_a: f64) -> Result<(f64, f64)> {
     let a = a_h * h;
     let n = (box_a * a / h).round() as usize;
     let grid = Grid::new(DVec3::ZERO, [n, n, n], h)?;
-    let rho = 1000.0;
-    let nu = 1e-6;
-    let mu = rho * nu;
-    let mut s = FluidSolver::builder()
-        .grid(grid)
-        .fluid(FluidProperties::new(rho, nu))
-        .numerics(Numerics {
-            advection: false,
-            ..Numerics::default()
-        })
-        .build()?;
+    let (mut s, nu, mu) = water_stokes(grid)?;
     let centre = 0.5 * grid.lengths() + DVec3::new(0.17, 0.29, 0.41) * h;
     let uvel = 1e-6;
     let mut s1 = SphereKinematics::at_rest(centre - DVec3::X * a, a);
@@ -78,12 +66,6 @@ pub fn touching_pair() -> Vec<Check> {
                 Tolerance::Relative(0.01),
             ),
         ],
-        Err(e) => vec![Check::new(
-            case,
-            format!("run failed: {e}"),
-            0.645,
-            f64::NAN,
-            Tolerance::Relative(0.03),
-        )],
+        Err(e) => vec![run_failed(case, e, 0.645, Tolerance::Relative(0.03))],
     }
 }

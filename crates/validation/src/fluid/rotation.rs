@@ -3,9 +3,9 @@
 use fluid_ib::error::Result;
 use fluid_ib::grid::{BoxFace, Grid};
 use fluid_ib::ib::SphereKinematics;
-use fluid_ib::solver::{FluidProperties, FluidSolver, Numerics};
 use glam::DVec3;
 
+use super::common::{run_failed, water_stokes};
 use crate::{Check, Tolerance};
 
 /// Result of the rotating-sphere run.
@@ -27,17 +27,7 @@ pub fn c5_rotating_sphere_at(a_h: f64, box_a: f64) -> Result<RotationResult> {
     let a = a_h * h;
     let n = (box_a * a / h).round() as usize;
     let grid = Grid::new(DVec3::ZERO, [n, n, n], h)?;
-    let rho = 1000.0;
-    let nu = 1e-6;
-    let mu = rho * nu;
-    let mut s = FluidSolver::builder()
-        .grid(grid)
-        .fluid(FluidProperties::new(rho, nu))
-        .numerics(Numerics {
-            advection: false,
-            ..Numerics::default()
-        })
-        .build()?;
+    let (mut s, nu, mu) = water_stokes(grid)?;
     let l = grid.lengths();
     let centre = 0.5 * l + DVec3::new(0.13, 0.29, 0.41) * h;
     let om = 1.0;
@@ -95,12 +85,6 @@ pub fn c5_rotating_sphere() -> Vec<Check> {
                 Tolerance::AtMost,
             ),
         ],
-        Err(e) => vec![Check::new(
-            case,
-            format!("run failed: {e}"),
-            1.0,
-            f64::NAN,
-            Tolerance::Relative(0.05),
-        )],
+        Err(e) => vec![run_failed(case, e, 1.0, Tolerance::Relative(0.05))],
     }
 }

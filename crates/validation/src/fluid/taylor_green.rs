@@ -7,9 +7,8 @@ use fluid_ib::linsolve::SolverKind;
 use fluid_ib::solver::{FluidProperties, FluidSolver, Numerics};
 use glam::DVec3;
 
+use super::common::{order, run_failed};
 use crate::{Check, Tolerance};
-
-use super::common::order;
 
 /// Result of a Taylor–Green run.
 #[derive(Debug, Clone, Copy)]
@@ -113,13 +112,7 @@ pub fn c7_taylor_green() -> Vec<Check> {
         ],
         (a, b, c) => {
             let e = [a.err(), b.err(), c.err()].into_iter().flatten().next();
-            vec![Check::new(
-                case,
-                format!("run failed: {e:?}"),
-                1.8,
-                f64::NAN,
-                Tolerance::AtLeast,
-            )]
+            vec![run_failed(case, format!("{e:?}"), 1.8, Tolerance::AtLeast)]
         }
     }
 }

@@ -1,14 +1,12 @@
 //! C6: a sphere translating parallel to a plane wall against Faxén's factor.
 
 use fluid_ib::error::Result;
-use fluid_ib::grid::{BoxFace, Grid};
+use fluid_ib::grid::Grid;
 use fluid_ib::ib::SphereKinematics;
-use fluid_ib::solver::{FluidProperties, FluidSolver, Numerics};
 use glam::DVec3;
 
+use super::common::{faxen_factor, run_failed, set_wall_far_field, water_stokes};
 use crate::{Check, Tolerance};
-
-use super::common::{blake_sphere_far_field, faxen_factor};
 
 /// Result of the wall-drag run.
 #[derive(Debug, Clone, Copy)]
@@ -31,17 +29,7 @@ pub fn c6_wall_drag_at(lambda: f64, a_h: f64, half_width: f64, top: f64) -> Resu
     let nxz = (2.0 * half_width * a / h).round() as usize;
     let ny = ((hw + top * a) / h).round() as usize;
     let grid = Grid::new(DVec3::ZERO, [nxz, ny, nxz], h)?;
-    let rho = 1000.0;
-    let nu = 1e-6;
-    let mu = rho * nu;
-    let mut s = FluidSolver::builder()
-        .grid(grid)
-        .fluid(FluidProperties::new(rho, nu))
-        .numerics(Numerics {
-            advection: false,
-            ..Numerics::default()
-        })
-        .build()?;
+    let (mut s, nu, mu) = water_stokes(grid)?;
     let l = grid.lengths();
     let centre = DVec3::new(0.5 * l.x + 0.17 * h, hw, 0.5 * l.z + 0.31 * h);
     let uvel = 1e-6;
@@ -54,15 +42,7 @@ pub fn c6_wall_drag_at(lambda: f64, a_h: f64, half_width: f64, top: f64) -> Resu
     let mut steps = 0;
     let mut k = 0.0;
     while steps < 150 {
-        for face in [
-            BoxFace::XMin,
-            BoxFace::XMax,
-            BoxFace::YMax,
-            BoxFace::ZMin,
-            BoxFace::ZMax,
-        ] {
-            s.set_face_velocity(face, |x| blake_sphere_far_field(x, centre, f, mu, a))?;
-        }
+        set_wall_far_field(&mut s, centre, f, mu, a)?;
         s.advance(dt, &[sp])?;
         steps += 1;
         f = -s.loads()[0].force;
@@ -89,11 +69,10 @@ pub fn c6_wall_drag() -> Vec<Check> {
                 r.k,
                 Tolerance::Relative(0.05),
             )),
-            Err(e) => v.push(Check::new(
+            Err(e) => v.push(run_failed(
                 case,
-                format!("run failed: {e}"),
+                e,
                 faxen_factor(lam),
-                f64::NAN,
                 Tolerance::Relative(0.05),
             )),
         }
