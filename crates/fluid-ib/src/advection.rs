@@ -5,7 +5,7 @@
 
 use crate::bc::{BoundaryConditions, FaceBc};
 use crate::grid::{BoxFace, Dims, Layout};
-use rayon::prelude::*;
+use crate::stencil::for_each_plane;
 
 /// Padded (one ghost layer) copies of the three velocity components.
 #[derive(Debug, Clone)]
@@ -168,16 +168,11 @@ pub fn advection(layout: &Layout, pad: &Padded, out: &mut [Vec<f64>; 3]) {
                 }
             }
         };
-        if crate::stencil::use_par(fd.len()) {
-            out[c]
-                .par_chunks_mut(nx * ny)
-                .enumerate()
-                .for_each(|(k, o)| plane(k, o));
-        } else {
-            out[c]
-                .chunks_mut(nx * ny)
-                .enumerate()
-                .for_each(|(k, o)| plane(k, o));
-        }
+        for_each_plane(
+            &mut out[c],
+            nx * ny,
+            crate::stencil::use_par(fd.len()),
+            plane,
+        );
     }
 }

@@ -26,7 +26,7 @@ use crate::ib::{HydroLoad, IbState, SphereKinematics};
 use crate::linsolve::{LinearSolver, SolveStats, VelocityTolerance, make_solver};
 use crate::mask::{BC_FIXED, IB, SOLID, UNKNOWN, crossing_fraction};
 pub use crate::mask::{SdfFn, SignedDistance};
-use crate::stencil::{Nullspace, Stencil, norm};
+use crate::stencil::{Nullspace, Stencil, for_each_plane, norm};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -747,15 +747,7 @@ impl FluidSolver {
             }
         };
         let rhs = &mut self.rhs[c];
-        if crate::stencil::use_par(fd.len()) {
-            rhs.par_chunks_mut(nx * ny)
-                .enumerate()
-                .for_each(|(k, o)| plane(k, o));
-        } else {
-            rhs.chunks_mut(nx * ny)
-                .enumerate()
-                .for_each(|(k, o)| plane(k, o));
-        }
+        for_each_plane(rhs, nx * ny, crate::stencil::use_par(fd.len()), plane);
         for &(idx, g, k) in &self.fixed_links[c] {
             rhs[idx] += k * self.u[c][g];
         }
@@ -851,15 +843,7 @@ impl FluidSolver {
                 }
             }
         };
-        if crate::stencil::use_par(cd.len()) {
-            div.par_chunks_mut(nx * ny)
-                .enumerate()
-                .for_each(|(k, o)| plane(k, o));
-        } else {
-            div.chunks_mut(nx * ny)
-                .enumerate()
-                .for_each(|(k, o)| plane(k, o));
-        }
+        for_each_plane(div, nx * ny, crate::stencil::use_par(cd.len()), plane);
     }
 
     /// `ustar -= τ (A/V) ∇δp` on projection unknowns.
@@ -890,15 +874,7 @@ impl FluidSolver {
                 }
             };
             let us = &mut self.ustar[c];
-            if crate::stencil::use_par(fd.len()) {
-                us.par_chunks_mut(nx * ny)
-                    .enumerate()
-                    .for_each(|(k, o)| plane(k, o));
-            } else {
-                us.chunks_mut(nx * ny)
-                    .enumerate()
-                    .for_each(|(k, o)| plane(k, o));
-            }
+            for_each_plane(us, nx * ny, crate::stencil::use_par(fd.len()), plane);
         }
     }
 

@@ -14,6 +14,7 @@
 //! a singular system). This file holds [`Stencil`] and its set-up.
 
 use crate::grid::Dims;
+use rayon::prelude::*;
 
 mod nullspace;
 mod rows;
@@ -33,6 +34,23 @@ pub(crate) const PAR_MIN: usize = 16_384;
 #[inline]
 pub(crate) fn use_par(n: usize) -> bool {
     n >= PAR_MIN && rayon::current_num_threads() > 1
+}
+
+/// Runs `f(k, plane)` on the consecutive `len`-long chunks of `out` (the z-planes of a grid
+/// array), on the rayon pool when `par`. Every chunk is written by exactly one call, so the
+/// result does not depend on `par` or the number of threads.
+#[inline]
+pub(crate) fn for_each_plane<F>(out: &mut [f64], len: usize, par: bool, f: F)
+where
+    F: Fn(usize, &mut [f64]) + Sync,
+{
+    if par {
+        out.par_chunks_mut(len)
+            .enumerate()
+            .for_each(|(k, o)| f(k, o));
+    } else {
+        out.chunks_mut(len).enumerate().for_each(|(k, o)| f(k, o));
+    }
 }
 
 /// Chunk length of the deterministic reductions (fixed, so sums do not depend on threads).
@@ -124,24 +142,24 @@ impl Stencil {
     /// Index of the `+d` neighbour of `idx` (wrapped), if it exists.
     #[inline]
     pub fn up(&self, idx: usize, d: usize) -> Option<usize> {
-        let ijk = self.dims.ijk(idx);
-        if self.dims.n[d] == 1 {
-            return None;
-        }
-        self.dims
-            .neighbour(ijk, d, true)
-            .map(|o| self.dims.idx(o[0], o[1], o[2]))
+        self.neighbour(idx, d, true)
     }
 
     /// Index of the `−d` neighbour of `idx` (wrapped), if it exists.
     #[inline]
     pub fn down(&self, idx: usize, d: usize) -> Option<usize> {
+        self.neighbour(idx, d, false)
+    }
+
+    /// Index of the `±d` neighbour of `idx` (`up`: `+d`; wrapped), if it exists.
+    #[inline]
+    fn neighbour(&self, idx: usize, d: usize, up: bool) -> Option<usize> {
         let ijk = self.dims.ijk(idx);
         if self.dims.n[d] == 1 {
             return None;
         }
         self.dims
-            .neighbour(ijk, d, false)
+            .neighbour(ijk, d, up)
             .map(|o| self.dims.idx(o[0], o[1], o[2]))
     }
 

@@ -1,7 +1,7 @@
 //! Row descriptors of the coefficient arrays and the operator application: `A x`, `b − A x`
 //! and the fused residual and restriction, row by row over x-rows.
 
-use super::{Stencil, use_par};
+use super::{Stencil, for_each_plane, use_par};
 use crate::grid::Dims;
 use rayon::prelude::*;
 
@@ -422,15 +422,7 @@ impl Stencil {
                 }
             }
         };
-        if use_par(self.len()) {
-            out.par_chunks_mut(cnxy)
-                .enumerate()
-                .for_each(|(k, o)| cplane(k, o));
-        } else {
-            out.chunks_mut(cnxy)
-                .enumerate()
-                .for_each(|(k, o)| cplane(k, o));
-        }
+        for_each_plane(out, cnxy, use_par(self.len()), cplane);
     }
 
     /// `y = A x`.

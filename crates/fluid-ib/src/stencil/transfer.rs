@@ -1,9 +1,8 @@
 //! Multigrid transfer: aggregation coarsening of the operator, restriction (sum over the
 //! children) and piecewise-constant prolongation.
 
-use super::{Stencil, use_par};
+use super::{Stencil, for_each_plane, use_par};
 use crate::grid::Dims;
-use rayon::prelude::*;
 
 impl Stencil {
     /// Aggregation coarsening (2 × 2 × 2 children per coarse cell, fewer at odd ends):
@@ -115,14 +114,6 @@ impl Stencil {
                 }
             }
         };
-        if use_par(self.len()) {
-            fine.par_chunks_mut(nx * ny)
-                .enumerate()
-                .for_each(|(k, pl)| work(k, pl));
-        } else {
-            fine.chunks_mut(nx * ny)
-                .enumerate()
-                .for_each(|(k, pl)| work(k, pl));
-        }
+        for_each_plane(fine, nx * ny, use_par(self.len()), work);
     }
 }
