@@ -8,8 +8,8 @@ use glam::DVec3;
 
 use crate::{Check, Tolerance};
 
-use super::array::c4_periodic_array_at;
 use super::common::{faxen_factor, run_failed, set_wall_far_field, water_stokes};
+use super::periodic_array::c4_periodic_array_at;
 
 /// Smoothness (issue 3): drag factor of the c = 0.216 array with the sphere shifted by
 /// 0, ¼, ½, ¾ of a cell along x and by ½ cell along the diagonal; returns
