@@ -287,19 +287,16 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
         &self.loads
     }
 
-    /// Chooses the next interval from the current state: the table.
-    fn plan(&mut self) -> Result<TimeStepTable> {
-        let dt_dem = self.particles.dt();
+    /// The spheres as the CFL check should see them: each sphere's velocity plus its Stokes
+    /// settling slip `(m − ρ_f V) g / 6πμa` (the speed it will reach within a few τ_p, so a
+    /// run from rest is not planned with a step its first interval would violate); for a
+    /// sphere slower than the fluid at its centre, the fluid's velocity there plus the slip (it
+    /// follows the flow within a few τ_p: a rod released at rest into a Stokes flow).
+    fn predicted_spheres(&self) -> Vec<SphereState> {
         let rho = self.fluid.density();
         let mu = self.fluid.viscosity();
-        // CFL with each sphere's velocity plus its Stokes settling slip `(m − ρ_f V) g / 6πμa`
-        // (the speed it will reach within a few τ_p, so a run from rest is not planned with a
-        // step its first interval would violate); for a sphere slower than the fluid at its
-        // centre, the fluid's velocity there plus the slip (it follows the flow within a few
-        // τ_p: a rod released at rest into a Stokes flow).
         let g = self.particles.gravity();
-        let predicted: Vec<SphereState> = self
-            .spheres
+        self.spheres
             .iter()
             .map(|s| {
                 let c = Resistance::stokes(mu, s.radius).translational;
@@ -312,44 +309,17 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
                 p.velocity += slip;
                 p
             })
-            .collect();
-        let cfl = self.fluid.stable_dt(&predicted);
-        let coupling = coupling_limits(&self.spheres, rho, mu);
-        let eq12 = coupling[0].value.min(coupling[1].value);
-        let eq12_by = if coupling[0].value <= coupling[1].value {
-            (&coupling[0], coupling[0].name)
-        } else {
-            (&coupling[1], coupling[1].name)
-        };
-        let (cap, cap_name, fixed) = match self.config.fluid_step {
-            FluidStep::Adaptive { dt_max } => (dt_max, "user cap coupling.dt_max", false),
-            FluidStep::Fixed { dt } => (dt, "fixed interval coupling.dt", true),
-        };
-        let strict = matches!(self.config.scheme, Scheme::Strict { .. });
-        // The target interval and what limits it.
-        let mut target = cap;
-        let mut limiting = cap_name.to_string();
-        if !fixed && cfl < target {
-            target = cfl;
-            limiting = "CFL (eq 10)".into();
-        }
-        if strict && !fixed && eq12 < target {
-            target = eq12;
-            limiting = format!("{} ({})", eq12_by.1, eq12_by.0.set_by);
-        }
-        if !target.is_finite() {
-            return Err(CouplingError::InvalidParameter {
-                field: "coupling.fluid_step.dt_max".into(),
-                value: "inf".into(),
-                reason: "no criterion limits the coupling interval (Stokes flow without a cap): give a finite dt_max".into(),
-            });
-        }
+            .collect()
+    }
+
+    /// The whole number of DEM steps of the next interval for a target interval `target`:
+    /// the last count while it fits and is within 20 % of the target (the fluid then keeps its
+    /// operators), else the largest that fits (at least one); a fixed interval rounds.
+    fn substep_count(&self, target: f64, dt_dem: f64, fixed: bool) -> Result<u64> {
         let ratio = target / dt_dem;
         let n = if fixed {
             ratio.round().max(1.0)
         } else if self.substeps > 0 {
-            // Keep the last n while it fits and is within 20 % of the target (the fluid then
-            // keeps its operators).
             let prev = self.substeps as f64;
             if prev <= ratio && prev >= 0.8 * ratio {
                 prev
@@ -368,12 +338,13 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
                 ),
             });
         }
-        let substeps = n as u64;
-        let interval = substeps as f64 * dt_dem;
-        if interval > target * (1.0 + 1e-12) && !fixed {
-            limiting = "one DEM step (the DEM step exceeds the fluid's limit)".into();
-        }
-        let tau = coupling[2].value;
+        Ok(n as u64)
+    }
+
+    /// The scheme's line of the table and its stability bound; under the strict scheme an
+    /// `interval` beyond eqs 13–14 (`coupling`) is an error unless the scenario accepts it.
+    fn scheme_lines(&self, interval: f64, coupling: &[Limit]) -> Result<(String, String)> {
+        let eq12 = coupling[0].value.min(coupling[1].value);
         let mut scheme_bound = String::new();
         let scheme = match self.config.scheme {
             Scheme::Strict { accept_violation } => {
@@ -425,6 +396,54 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
             ),
             None => format!("{scheme}; no lubrication correction"),
         };
+        Ok((scheme, scheme_bound))
+    }
+
+    /// Chooses the next interval from the current state: the table (the CFL step of the
+    /// predicted motion, the cap, eqs 12–14 under the strict scheme, the DEM step count, the
+    /// scheme).
+    fn plan(&mut self) -> Result<TimeStepTable> {
+        let dt_dem = self.particles.dt();
+        let rho = self.fluid.density();
+        let mu = self.fluid.viscosity();
+        let cfl = self.fluid.stable_dt(&self.predicted_spheres());
+        let coupling = coupling_limits(&self.spheres, rho, mu);
+        let eq12 = coupling[0].value.min(coupling[1].value);
+        let eq12_by = if coupling[0].value <= coupling[1].value {
+            (&coupling[0], coupling[0].name)
+        } else {
+            (&coupling[1], coupling[1].name)
+        };
+        let (cap, cap_name, fixed) = match self.config.fluid_step {
+            FluidStep::Adaptive { dt_max } => (dt_max, "user cap coupling.dt_max", false),
+            FluidStep::Fixed { dt } => (dt, "fixed interval coupling.dt", true),
+        };
+        let strict = matches!(self.config.scheme, Scheme::Strict { .. });
+        // The target interval and what limits it.
+        let mut target = cap;
+        let mut limiting = cap_name.to_string();
+        if !fixed && cfl < target {
+            target = cfl;
+            limiting = "CFL (eq 10)".into();
+        }
+        if strict && !fixed && eq12 < target {
+            target = eq12;
+            limiting = format!("{} ({})", eq12_by.1, eq12_by.0.set_by);
+        }
+        if !target.is_finite() {
+            return Err(CouplingError::InvalidParameter {
+                field: "coupling.fluid_step.dt_max".into(),
+                value: "inf".into(),
+                reason: "no criterion limits the coupling interval (Stokes flow without a cap): give a finite dt_max".into(),
+            });
+        }
+        let substeps = self.substep_count(target, dt_dem, fixed)?;
+        let interval = substeps as f64 * dt_dem;
+        if interval > target * (1.0 + 1e-12) && !fixed {
+            limiting = "one DEM step (the DEM step exceeds the fluid's limit)".into();
+        }
+        let tau = coupling[2].value;
+        let (scheme, scheme_bound) = self.scheme_lines(interval, &coupling)?;
         let dem = Limit {
             name: "Delta t_DEM (eq 11, bond criteria)",
             value: dt_dem,
