@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{Parser, Subcommand};
 
@@ -48,6 +49,9 @@ enum Cmd {
     },
 }
 
+/// Set by SIGINT/SIGTERM (and SIGHUP): the run ends after the current step.
+static STOP: AtomicBool = AtomicBool::new(false);
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let root = xtask::workspace_root();
@@ -56,7 +60,18 @@ fn main() -> ExitCode {
             scenario,
             out,
             quiet,
-        } => xtask::run::run(scenario.as_deref(), out, quiet).map(|_| ()),
+        } => {
+            // A second signal while the run finishes its step is ignored (the first one's
+            // summary is on its way); SIGKILL leaves the `running` summary.
+            if let Err(e) = ctrlc::set_handler(|| {
+                if !STOP.swap(true, Ordering::SeqCst) {
+                    eprintln!("\nstop requested: finishing the current step, writing the summary");
+                }
+            }) {
+                eprintln!("warning: no SIGINT/SIGTERM handler ({e}); an interrupt loses the run");
+            }
+            xtask::run::run_until(scenario.as_deref(), out, quiet, &STOP).map(|_| ())
+        }
         Cmd::Check { scenario } => xtask::run::check(scenario.as_deref()),
         Cmd::Validate { only } => match xtask::validate::run(&root, only.as_deref()) {
             Ok(checks) => {

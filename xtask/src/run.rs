@@ -1,13 +1,23 @@
 //! `cargo xtask run` and `cargo xtask check`: the command line over
-//! [`coupling_scheduler::runner`]: print the scenario and its time-step table, run with a
-//! progress bar, print the sample rows and the summary, and write `summary.json`.
+//! [`coupling_scheduler::runner`]: print the scenario, its time-step table and the run's
+//! estimate, run with a progress bar, print the sample rows and the summary, and write
+//! `summary.json`.
+//!
+//! The output directory and the summary path are checked before the run starts (a `--out`
+//! that is a file or cannot be written, a `summary.json` that is a directory, fail at once).
+//! `summary.json` is written atomically (temporary file + rename): with status `running` at
+//! the start, so what a killed run leaves says it is incomplete, and with the final status at
+//! the end. A stop request (SIGINT/SIGTERM in `main`) ends the run after the current step
+//! with status `interrupted` and an error (non-zero exit).
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 
+use anyhow::Context;
 use coupling_scheduler::runner::{Run, Sample, Summary};
 use coupling_scheduler::scenario;
 
-/// `cargo xtask check`: parse, validate, build, print the time-step table.
+/// `cargo xtask check`: parse, validate, build, print the time-step table and the estimate.
 pub fn check(path: Option<&Path>) -> anyhow::Result<()> {
     let run = Run::new(scenario::load(path)?)?;
     let (l, sys) = (run.loaded(), run.system());
@@ -20,7 +30,71 @@ pub fn check(path: Option<&Path>) -> anyhow::Result<()> {
         l.scenario.walls.len()
     );
     print!("{}", run.timestep_table());
+    println!("{}", run.estimate());
     Ok(())
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory, synced, then
+/// renamed over `path` (a reader sees the old or the new file, never a part).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    use std::io::Write;
+    let name = path
+        .file_name()
+        .with_context(|| format!("{} has no file name", path.display()))?;
+    let tmp = path.with_file_name(format!(
+        ".{}.tmp-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let write = || -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    };
+    write().map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        anyhow::anyhow!("cannot write {}: {e}", path.display())
+    })
+}
+
+/// Checks and prepares the output directory before a run: creates it, refuses a `--out` that
+/// is not a directory and a summary path that is a directory, and returns the summary path.
+/// Whether the directory can be written is found by writing the `running` summary.
+pub fn prepare_out(out_dir: &Path) -> anyhow::Result<PathBuf> {
+    if out_dir.exists() && !out_dir.is_dir() {
+        anyhow::bail!(
+            "output directory {} exists and is not a directory",
+            out_dir.display()
+        );
+    }
+    std::fs::create_dir_all(out_dir)
+        .with_context(|| format!("cannot create output directory {}", out_dir.display()))?;
+    let file = out_dir.join("summary.json");
+    if file.exists() && !file.is_file() {
+        anyhow::bail!(
+            "summary path {} exists and is not a regular file",
+            file.display()
+        );
+    }
+    Ok(file)
+}
+
+/// The summary written when a run starts: status `running` (what stays on disk if the
+/// process is killed).
+fn running_summary(run: &Run) -> serde_json::Value {
+    let e = run.estimate();
+    serde_json::json!({
+        "scenario": run.loaded().scenario.name,
+        "status": "running",
+        "diagnosis": "the run has started and not finished: a summary still `running` after \
+                      the process ended is from a run that was killed",
+        "steps": 0,
+        "total_steps": e.dem_steps,
+        "dt": run.system().dt(),
+        "spheres": e.spheres,
+        "estimated_wall_seconds": e.wall_seconds,
+    })
 }
 
 /// One sample row of the console table.
@@ -40,7 +114,24 @@ fn sample_row(s: &Sample) -> String {
 /// `cargo xtask run`: runs the scenario, prints the tables, writes `summary.json` and returns
 /// the summary (an unstable stop is an error, after the summary is written).
 pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Result<Summary> {
+    run_until(path, out, quiet, &AtomicBool::new(false))
+}
+
+/// [`run`] that stops after the current step once `stop` is set (the signal handler's flag):
+/// the summary then says `interrupted` and the result is an error.
+pub fn run_until(
+    path: Option<&Path>,
+    out: Option<PathBuf>,
+    quiet: bool,
+    stop: &AtomicBool,
+) -> anyhow::Result<Summary> {
     let mut run = Run::new(scenario::load(path)?)?;
+    let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&run.loaded().scenario.name));
+    let file = prepare_out(&out_dir)?;
+    write_atomic(
+        &file,
+        serde_json::to_string_pretty(&running_summary(&run))?.as_bytes(),
+    )?;
     let (l, sys) = (run.loaded(), run.system());
     let end = l.scenario.time.end;
     println!("rodflow — scenario `{}` ({})", l.scenario.name, l.file);
@@ -57,14 +148,13 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
         rayon::current_num_threads()
     );
     print!("{}", run.timestep_table());
+    println!("{}", run.estimate());
     let l_has_flow = l.scenario.flow.is_some();
     if l_has_flow {
         println!(
             "coupled run: the DEM table above is the particle side; the coupling table follows"
         );
     }
-    let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&l.scenario.name));
-    std::fs::create_dir_all(&out_dir)?;
 
     let bar = if quiet {
         indicatif::ProgressBar::hidden()
@@ -90,7 +180,9 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
         bar.set_length(1000);
         let t0 = std::time::Instant::now();
         let mut last_print = 0.0f64;
-        run.execute_coupled(
+        let stopped = || stop.load(Ordering::Relaxed);
+        run.execute_coupled_until(
+            &stopped,
             |t| emit(&format!("coupling time steps (start-up):\n{t}")),
             |s| {
             bar.set_position((1000.0 * s.time / s.end).min(1000.0) as u64);
@@ -116,7 +208,8 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
             "{:>10} {:>12} {:>12} {:>12} {:>9} {:>9} {:>12}",
             "t (s)", "E_kin (J)", "E_bond (J)", "E_total (J)", "contacts", "walls", "max v (m/s)"
         ));
-        run.execute(|s| {
+        let stopped = || stop.load(Ordering::Relaxed);
+        run.execute_until(&stopped, |s| {
             emit(&sample_row(s));
             bar.set_position(s.steps);
             bar.set_message(format!("t = {:.4} / {end} s", s.time));
@@ -127,8 +220,7 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
         eprintln!("run stopped: {why}");
     }
     bar.finish_and_clear();
-    let file = out_dir.join("summary.json");
-    std::fs::write(&file, serde_json::to_string_pretty(&summary)?)?;
+    write_atomic(&file, serde_json::to_string_pretty(&summary)?.as_bytes())?;
     println!(
         "summary ({}): t = {:.4} s in {} steps, {:.2} s wall, {:.3e} sphere-steps/s",
         summary.status,
@@ -172,7 +264,7 @@ pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Re
     }
     println!("  written: {}", file.display());
     if let Some(d) = &summary.diagnosis {
-        anyhow::bail!("run unstable: {d}");
+        anyhow::bail!("run {}: {d}", summary.status);
     }
     Ok(summary)
 }

@@ -13,8 +13,10 @@ pub enum FreeSide {
     Outside,
 }
 
-/// One static wall primitive. Lengths in metres.
+/// One static wall primitive. Lengths in metres. Unknown fields inside a variant are
+/// deserialisation errors.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum Shape {
     /// Infinite plane through `point`; free space on the side `normal` points to.
     ///

@@ -4,6 +4,9 @@
 //! deserialisation (a negative radius, a time step above the stability limit) only knows the
 //! field path (`rods[1].radius`). [`locate`] scans the RON text once and maps every value's path
 //! to the position where the value starts, so those errors can name the file position too.
+//! [`scan`] also records where each field name and map key is written (to name the field a
+//! syntax error is in, [`path_at`]) and every key written twice in one map or struct
+//! ([`Duplicate`]: serde would keep the last one silently for a map).
 
 use std::collections::HashMap;
 
@@ -124,10 +127,39 @@ fn tokenize(src: &str) -> Vec<(Tok, Pos)> {
     out
 }
 
+/// A key written twice in one map (or one struct's field list).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Duplicate {
+    /// Field path of the repeated entry, e.g. `materials."gel"`.
+    pub path: String,
+    /// Where the key is first written.
+    pub first: Pos,
+    /// Where it is written again.
+    pub again: Pos,
+}
+
+/// What one pass over the text finds: value positions, key positions and repeated keys.
+#[derive(Debug, Clone, Default)]
+pub struct Scan {
+    /// Position where each value starts, by field path.
+    pub values: HashMap<String, Pos>,
+    /// Position of each field name or map key, by the field path it introduces.
+    pub keys: HashMap<String, Pos>,
+    /// Keys written twice in one map or struct, in text order.
+    pub duplicates: Vec<Duplicate>,
+}
+
+/// Deepest nesting followed; deeper values are skipped token by token (ron refuses them
+/// anyway), so hostile text cannot overflow the stack.
+const MAX_DEPTH: usize = 128;
+
 struct Parser {
     toks: Vec<(Tok, Pos)>,
     k: usize,
+    depth: usize,
     map: HashMap<String, Pos>,
+    keys: HashMap<String, Pos>,
+    dups: Vec<Duplicate>,
 }
 
 impl Parser {
@@ -136,6 +168,16 @@ impl Parser {
     }
 
     fn value(&mut self, path: &str) {
+        if self.depth >= MAX_DEPTH {
+            self.k += 1;
+            return;
+        }
+        self.depth += 1;
+        self.value_inner(path);
+        self.depth -= 1;
+    }
+
+    fn value_inner(&mut self, path: &str) {
         let Some((tok, pos)) = self.toks.get(self.k).cloned() else {
             return;
         };
@@ -173,6 +215,7 @@ impl Parser {
             Tok::Open(_) => {
                 // map: key: value
                 self.k += 1;
+                let mut seen = HashMap::new();
                 loop {
                     match self.peek(0).cloned() {
                         None => return,
@@ -182,11 +225,14 @@ impl Parser {
                         }
                         Some(Tok::Comma) => self.k += 1,
                         Some(Tok::Str(key)) | Some(Tok::Ident(key)) => {
+                            let at = self.toks[self.k].1;
+                            let child = join(path, &format!("{key:?}"));
+                            self.key(&mut seen, &child, at);
                             self.k += 1;
                             if let Some(Tok::Colon) = self.peek(0) {
                                 self.k += 1;
                             }
-                            self.value(&join(path, &format!("{key:?}")));
+                            self.value(&child);
                         }
                         _ => {
                             self.value(&format!("{path}[?]"));
@@ -202,8 +248,23 @@ impl Parser {
         }
     }
 
+    /// Records a key at `at` for `child`, and a duplicate if `seen` has it already.
+    fn key(&mut self, seen: &mut HashMap<String, Pos>, child: &str, at: Pos) {
+        self.keys.entry(child.to_string()).or_insert(at);
+        if let Some(&first) = seen.get(child) {
+            self.dups.push(Duplicate {
+                path: child.to_string(),
+                first,
+                again: at,
+            });
+        } else {
+            seen.insert(child.to_string(), at);
+        }
+    }
+
     fn paren_body(&mut self, path: &str) {
         let mut idx = 0;
+        let mut seen = HashMap::new();
         loop {
             match (self.peek(0).cloned(), self.peek(1).cloned()) {
                 (None, _) => return,
@@ -213,8 +274,11 @@ impl Parser {
                 }
                 (Some(Tok::Comma), _) => self.k += 1,
                 (Some(Tok::Ident(name)), Some(Tok::Colon)) => {
+                    let at = self.toks[self.k].1;
+                    let child = join(path, &name);
+                    self.key(&mut seen, &child, at);
                     self.k += 2;
-                    self.value(&join(path, &name));
+                    self.value(&child);
                 }
                 _ => {
                     self.value(&format!("{path}.{idx}"));
@@ -237,10 +301,19 @@ fn join(path: &str, name: &str) -> String {
 /// as `.0`, `.1`) to the position where the value starts. Tolerant of syntax errors: what
 /// cannot be parsed is skipped.
 pub fn locate(src: &str) -> HashMap<String, Pos> {
+    scan(src).values
+}
+
+/// One pass over the text: [`locate`]'s value positions, the key positions and the keys
+/// written twice. Tolerant of syntax errors like [`locate`].
+pub fn scan(src: &str) -> Scan {
     let mut p = Parser {
         toks: tokenize(src),
         k: 0,
+        depth: 0,
         map: HashMap::new(),
+        keys: HashMap::new(),
+        dups: Vec::new(),
     };
     while p.k < p.toks.len() {
         let before = p.k;
@@ -249,7 +322,30 @@ pub fn locate(src: &str) -> HashMap<String, Pos> {
             p.k += 1;
         }
     }
-    p.map
+    Scan {
+        values: p.map,
+        keys: p.keys,
+        duplicates: p.dups,
+    }
+}
+
+/// The field path written last at or before `pos` (a key, a repeated key or a value), the most
+/// specific one on a tie: the field a syntax or type error at `pos` is in. `None` before the first field.
+pub fn path_at(scan: &Scan, pos: Pos) -> Option<String> {
+    let at = |p: &Pos| (p.line, p.col);
+    let again = scan.duplicates.iter().map(|d| (&d.path, &d.again));
+    scan.keys
+        .iter()
+        .chain(&scan.values)
+        .chain(again)
+        .filter(|(path, p)| !path.is_empty() && at(p) <= at(&pos))
+        .max_by(|(pa, a), (pb, b)| {
+            at(a)
+                .cmp(&at(b))
+                .then(pa.len().cmp(&pb.len()))
+                .then(pb.cmp(pa))
+        })
+        .map(|(path, _)| path.clone())
 }
 
 /// The position of `path`, or of its longest located prefix (a missing field is reported at
@@ -286,6 +382,30 @@ mod tests {
         assert_eq!(
             position_of(&m, "rods[1].missing"),
             Some(Pos { line: 5, col: 5 })
+        );
+    }
+
+    #[test]
+    fn repeated_keys_are_found_in_maps_and_structs() {
+        let src =
+            "S(\n  m: { \"a\": (x: 1), \"b\": (x: 2), \"a\": (x: 3) },\n  t: (end: 1, end: 2),\n)";
+        let s = scan(src);
+        let paths: Vec<_> = s.duplicates.iter().map(|d| d.path.as_str()).collect();
+        assert_eq!(
+            paths,
+            ["m.\"a\"", "t.end"],
+            "duplicates found: {:?}",
+            s.duplicates
+        );
+        assert_eq!(
+            (s.duplicates[0].first, s.duplicates[0].again),
+            (Pos { line: 2, col: 8 }, Pos { line: 2, col: 34 }),
+            "positions of the first and the repeated key"
+        );
+        assert_eq!(
+            path_at(&s, Pos { line: 3, col: 17 }).as_deref(),
+            Some("t.end"),
+            "path at the second `end`"
         );
     }
 }

@@ -7,6 +7,7 @@
 //! built-in default) and [`parse`] checks text; [`crate::runner`] builds the DEM system and
 //! runs it.
 
+mod checks;
 pub mod locate;
 
 use std::collections::BTreeMap;
@@ -15,7 +16,16 @@ use std::path::Path;
 use geometry::Shape;
 use serde::Deserialize;
 
-use locate::{Pos, locate, position_of};
+pub use checks::{MemoryEstimate, fmt_num, memory_estimate, tidy_numbers};
+use locate::{Pos, path_at, position_of, scan};
+
+/// Largest scenario file read (bytes): a scenario is a page of text, not data.
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
+/// Default of `time.max_steps`: DEM steps a run may take before it is refused as one that
+/// cannot finish in useful time.
+pub const DEFAULT_MAX_STEPS: u64 = 1_000_000_000;
+/// Default of `max_memory` (bytes): the memory estimate a scenario may need.
+pub const DEFAULT_MAX_MEMORY: f64 = 8.0e9;
 
 /// The built-in default scenario (`cargo xtask run` with no argument).
 pub const DEFAULT_SCENARIO: &str = include_str!("../../../../scenarios/default.ron");
@@ -58,6 +68,18 @@ pub struct Scenario {
     /// are static solids for both the fluid and the DEM.
     #[serde(default)]
     pub flow: Option<crate::setup::CoupledSpec>,
+    /// Largest memory estimate accepted (bytes; default [`DEFAULT_MAX_MEMORY`]): spheres,
+    /// bonds and fluid cells are counted before anything is allocated ([`memory_estimate`]).
+    #[serde(default = "default_max_memory")]
+    pub max_memory: f64,
+}
+
+fn default_max_memory() -> f64 {
+    DEFAULT_MAX_MEMORY
+}
+
+fn default_max_steps() -> u64 {
+    DEFAULT_MAX_STEPS
 }
 
 /// An axis-aligned box (m).
@@ -183,6 +205,7 @@ pub struct RodSpec {
 
 /// DEM time step choice.
 #[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub enum DtSpec {
     /// The stability limit (eq 11 at 15 %, the damped-bond criterion) times `fraction` ≤ 1.
     Auto {
@@ -204,6 +227,10 @@ pub struct TimeSpec {
     /// Accept a step above the stability limit (the run is then the user's responsibility).
     #[serde(default)]
     pub allow_unstable_dt: bool,
+    /// Most DEM steps the run may take (default [`DEFAULT_MAX_STEPS`]); `end / dt` above it
+    /// is an error naming `time.end`, `time.dt` and what sets the step.
+    #[serde(default = "default_max_steps")]
+    pub max_steps: u64,
 }
 
 /// Neighbour-search settings.
@@ -246,7 +273,7 @@ pub enum ScenarioError {
         message: String,
     },
     /// The text is not valid RON for the schema (syntax, type, unknown or missing field).
-    #[error("{file}:{line}:{col}: {message}")]
+    #[error("{file}:{line}:{col}: {message} (in `{field}`)")]
     Parse {
         /// File name.
         file: String,
@@ -254,6 +281,9 @@ pub enum ScenarioError {
         line: usize,
         /// Column (1-based).
         col: usize,
+        /// The field the error is in (the last field path written before the position;
+        /// `(top level)` before the first).
+        field: String,
         /// serde/ron's message.
         message: String,
     },
@@ -295,142 +325,115 @@ impl Loaded {
     ) -> ScenarioError {
         ScenarioError::Invalid {
             file: self.file.clone(),
-            pos: position_of(&self.positions, field)
-                .map(|p| p.to_string())
-                .unwrap_or_else(|| "?".into()),
+            pos: self.position(field),
             field: field.to_string(),
-            value: value.to_string(),
-            reason: reason.into(),
+            value: tidy_numbers(&value.to_string()),
+            reason: tidy_numbers(&reason.into()),
         }
+    }
+
+    /// The `line:column` of `field` (or of its closest located parent), `?` if none.
+    pub fn position(&self, field: &str) -> String {
+        position_of(&self.positions, field)
+            .map(|p| p.to_string())
+            .unwrap_or_else(|| "?".into())
     }
 }
 
 /// Reads and parses a scenario file, or the built-in default ([`DEFAULT_SCENARIO`], shown as
 /// [`DEFAULT_NAME`]) when `path` is `None`.
+///
+/// Only a regular file (or a link to one) of at most [`MAX_FILE_BYTES`] is read: a FIFO, a
+/// device or a directory is refused before it is opened, so nothing blocks.
 pub fn load(path: Option<&Path>) -> Result<Loaded, ScenarioError> {
     match path {
         Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| ScenarioError::Read {
+            let read_err = |message: String| ScenarioError::Read {
                 path: p.display().to_string(),
-                message: e.to_string(),
-            })?;
+                message,
+            };
+            let meta = std::fs::metadata(p).map_err(|e| read_err(e.to_string()))?;
+            if !meta.is_file() {
+                return Err(read_err(format!(
+                    "not a regular file ({}): a scenario must be a RON text file",
+                    file_kind(&meta)
+                )));
+            }
+            if meta.len() > MAX_FILE_BYTES {
+                return Err(read_err(format!(
+                    "{} bytes: larger than the {MAX_FILE_BYTES} bytes a scenario may have",
+                    meta.len()
+                )));
+            }
+            let text = std::fs::read_to_string(p).map_err(|e| read_err(e.to_string()))?;
             parse(&p.display().to_string(), &text)
         }
         None => parse(DEFAULT_NAME, DEFAULT_SCENARIO),
     }
 }
 
-/// Parses and validates scenario text.
+/// What a path that is not a regular file is, for the error message.
+fn file_kind(meta: &std::fs::Metadata) -> &'static str {
+    let t = meta.file_type();
+    if t.is_dir() {
+        return "a directory";
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_char_device() || t.is_block_device() {
+            return "a device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    "not a file"
+}
+
+/// Parses and validates scenario text: the schema (unknown fields are errors everywhere, in
+/// enum variants too), keys written twice, names, counts and the memory estimate, ranges.
 pub fn parse(file: &str, text: &str) -> Result<Loaded, ScenarioError> {
-    let scenario: Scenario = ron::Options::default()
+    let found = scan(text);
+    let parsed: Result<Scenario, _> = ron::Options::default()
         .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
-        .from_str(text)
-        .map_err(|e| ScenarioError::Parse {
-            file: file.to_string(),
+        .from_str(text);
+    let scenario = parsed.map_err(|e| {
+        let pos = Pos {
             line: e.span.start.line,
             col: e.span.start.col,
-            message: e.code.to_string(),
-        })?;
+        };
+        ScenarioError::Parse {
+            file: file.to_string(),
+            line: pos.line,
+            col: pos.col,
+            field: path_at(&found, pos).unwrap_or_else(|| "(top level)".into()),
+            message: tidy_numbers(&e.code.to_string()),
+        }
+    })?;
     let loaded = Loaded {
         scenario,
         file: file.to_string(),
         text: text.to_string(),
-        positions: locate(text),
+        positions: found.values,
     };
-    validate(&loaded)?;
+    if let Some(d) = found.duplicates.first() {
+        return Err(ScenarioError::Invalid {
+            file: file.to_string(),
+            pos: d.again.to_string(),
+            field: d.path.clone(),
+            value: "(written again)".into(),
+            reason: format!(
+                "written twice in one map or struct (first at {}): remove one",
+                d.first
+            ),
+        });
+    }
+    checks::validate(&loaded)?;
     Ok(loaded)
-}
-
-fn vec3_finite(v: &[f64; 3]) -> bool {
-    v.iter().all(|x| x.is_finite())
-}
-
-fn fmt3(v: &[f64; 3]) -> String {
-    format!("({}, {}, {})", v[0], v[1], v[2])
-}
-
-fn check_contact(l: &Loaded, path: &str, c: &ContactMaterialSpec) -> Result<(), ScenarioError> {
-    c.material().validate().map_err(|e| match e {
-        contact_hertz::ContactError::InvalidMaterial {
-            field,
-            value,
-            reason,
-        } => l.invalid(&format!("{path}.{field}"), value, reason),
-    })
-}
-
-/// Range checks that need no solver (the solvers re-check what they own).
-fn validate(l: &Loaded) -> Result<(), ScenarioError> {
-    let s = &l.scenario;
-    if s.name.trim().is_empty() {
-        return Err(l.invalid("name", "\"\"", "must not be empty"));
-    }
-    for (k, (a, b)) in s.domain.min.iter().zip(&s.domain.max).enumerate() {
-        if !(a.is_finite() && b.is_finite() && a < b) {
-            return Err(l.invalid(
-                &format!("domain.max.{k}"),
-                b,
-                format!("must be finite and greater than domain.min.{k} = {a}"),
-            ));
-        }
-    }
-    if !vec3_finite(&s.gravity) {
-        return Err(l.invalid("gravity", fmt3(&s.gravity), "must be finite"));
-    }
-    check_contact(l, "wall_material", &s.wall_material)?;
-    // Rod-material ranges are checked by dem-bonds (mapped back to positions by
-    // `runner::locate_dem_error`); only the contact part is checked here, by contact-hertz.
-    for (name, m) in &s.materials {
-        check_contact(l, &format!("materials.{name:?}.contact"), &m.contact)?;
-    }
-    for (k, w) in s.walls.iter().enumerate() {
-        w.shape.validate(&w.name).map_err(|e| match e {
-            geometry::GeometryError::InvalidField {
-                field,
-                value,
-                reason,
-                ..
-            } => l.invalid(&format!("walls[{k}].shape.{field}"), value, reason),
-        })?;
-    }
-    if s.rods.is_empty() {
-        return Err(l.invalid("rods", "[]", "a scenario needs at least one rod"));
-    }
-    for (k, r) in s.rods.iter().enumerate() {
-        let p = format!("rods[{k}]");
-        if !s.materials.contains_key(&r.material) {
-            let known: Vec<_> = s.materials.keys().map(|k| format!("{k:?}")).collect();
-            return Err(l.invalid(
-                &format!("{p}.material"),
-                format!("{:?}", r.material),
-                format!("no such material (defined: {})", known.join(", ")),
-            ));
-        }
-    }
-    let t = &s.time;
-    if !(t.end.is_finite() && t.end > 0.0) {
-        return Err(l.invalid("time.end", t.end, "must be > 0"));
-    }
-    match t.dt {
-        DtSpec::Auto { fraction } if !(fraction > 0.0 && fraction <= 1.0) => {
-            return Err(l.invalid("time.dt.fraction", fraction, "must be in (0, 1]"));
-        }
-        DtSpec::Fixed(dt) if !(dt.is_finite() && dt > 0.0) => {
-            return Err(l.invalid("time.dt", dt, "must be > 0"));
-        }
-        _ => {}
-    }
-    if !(s.neighbour.skin_fraction.is_finite() && s.neighbour.skin_fraction > 0.0) {
-        return Err(l.invalid(
-            "neighbour.skin_fraction",
-            s.neighbour.skin_fraction,
-            "must be > 0",
-        ));
-    }
-    if s.output.samples == 0 {
-        return Err(l.invalid("output.samples", 0, "must be >= 1"));
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -32,6 +32,8 @@
 //! # Ok::<(), coupling_scheduler::ScenarioError>(())
 //! ```
 
+mod limits;
+
 use std::time::Instant;
 
 use dem_bonds::error::{DemError, Owner};
@@ -43,7 +45,17 @@ use glam::DVec3;
 use serde::Serialize;
 
 use crate::error::CouplingError;
-use crate::scenario::{CentrelineSpec, DtSpec, Loaded, ScenarioError};
+use crate::scenario::{CentrelineSpec, DtSpec, Loaded, ScenarioError, fmt_num};
+
+pub use limits::{
+    Estimate, NOMINAL_CELL_STEPS_PER_SECOND, NOMINAL_SPHERE_STEPS_PER_SECOND, check_derived,
+    check_steps, steps_f64,
+};
+
+/// DEM steps between two looks at the stop request of [`Run::execute_until`] (the run is cut
+/// into pieces of at most this many steps; `advance(n)` is `n` single steps, so the physics is
+/// the same).
+pub const STOP_CHECK_STEPS: u64 = 256;
 
 /// The DEM inputs of a scenario.
 pub struct DemInputs {
@@ -57,14 +69,24 @@ pub struct DemInputs {
     pub rods: Vec<RodSpec>,
     /// The time-step criteria.
     pub report: TimeStepReport,
+    /// DEM steps to the end time (checked against `time.max_steps`).
+    pub steps: u64,
 }
 
-/// Translates a DEM error into a scenario error at the right field and file position.
-pub fn locate_dem_error(l: &Loaded, names: &[String], e: DemError) -> ScenarioError {
-    let rod_path = |o: &Owner| match o {
+/// The field path of a sphere's owner: the rod's centreline (the sphere's index along it is in
+/// the message).
+fn owner_path(o: &Owner) -> String {
+    match o {
         Owner::Rod { rod, .. } => format!("rods[{rod}].centreline"),
         Owner::Free { index } => format!("spheres[{index}]"),
-    };
+    }
+}
+
+/// Translates a DEM error into a scenario error at the right field and file position: every
+/// variant names a field (a rod, a material, a wall, a `time` or `domain` field) and, for two
+/// owners, the position of the other one.
+pub fn locate_dem_error(l: &Loaded, names: &[String], e: DemError) -> ScenarioError {
+    let msg = e.to_string();
     match &e {
         DemError::InvalidRod {
             rod,
@@ -84,17 +106,39 @@ pub fn locate_dem_error(l: &Loaded, names: &[String], e: DemError) -> ScenarioEr
                 .replace("contact.bond_", "contact.");
             l.invalid(
                 &format!("materials.{name:?}.{field}"),
-                value,
+                fmt_num(*value),
                 reason.clone(),
             )
         }
-        DemError::TimeStepTooLarge { dt, .. } => l.invalid("time.dt", dt, e.to_string()),
-        DemError::Overlap { owner_a, .. } => {
-            l.invalid(&rod_path(owner_a), "initial state", e.to_string())
+        DemError::TimeStepTooLarge { dt, .. } => l.invalid("time.dt", fmt_num(*dt), msg),
+        DemError::Overlap {
+            owner_a, owner_b, ..
+        } => {
+            let other = owner_path(owner_b);
+            l.invalid(
+                &owner_path(owner_a),
+                "initial state",
+                format!("{msg} (the other at `{other}`, {})", l.position(&other)),
+            )
+        }
+        DemError::WallOverlap { owner, wall, .. } => {
+            let k = l.scenario.walls.iter().position(|w| w.name == *wall);
+            let wall_path = k.map_or("walls".to_string(), |k| format!("walls[{k}]"));
+            l.invalid(
+                &owner_path(owner),
+                "initial state",
+                format!(
+                    "{msg} (the wall is `{wall_path}`, {})",
+                    l.position(&wall_path)
+                ),
+            )
         }
         DemError::OutsideDomain {
             owner, position, ..
-        } => l.invalid(&rod_path(owner), format!("{position}"), e.to_string()),
+        } => l.invalid(&owner_path(owner), format!("{position}"), msg),
+        DemError::InvalidSphere { index, field, .. } => {
+            l.invalid(&format!("spheres[{index}].{field}"), "(see reason)", msg)
+        }
         DemError::InvalidConfig {
             field,
             value,
@@ -110,11 +154,14 @@ pub fn locate_dem_error(l: &Loaded, names: &[String], e: DemError) -> ScenarioEr
                 "walls" => "walls".to_string(),
                 "gravity" => "gravity".to_string(),
                 "skin" => "neighbour.skin_fraction".to_string(),
-                _ => "time".to_string(),
+                _ => "time.dt".to_string(),
             };
             l.invalid(&path, value, reason.clone())
         }
-        _ => l.invalid("", "", e.to_string()),
+        DemError::LeftDomain { owner, .. } | DemError::Unstable { owner, .. } => {
+            l.invalid(&owner_path(owner), "initial state", msg)
+        }
+        DemError::InvalidInput { .. } => l.invalid("rods", "(see reason)", msg),
     }
 }
 
@@ -166,12 +213,20 @@ pub fn dem_inputs(l: &Loaded) -> Result<DemInputs, ScenarioError> {
             clamped: r.clamped.clone(),
         })
         .collect();
+    // Ranges first (dem-bonds names the field), then what the ranges cannot catch: derived
+    // quantities that overflow or underflow, then the step count.
+    for (k, m) in materials.iter().enumerate() {
+        m.validate(k)
+            .map_err(|e| locate_dem_error(l, &material_names, e))?;
+    }
+    check_derived(l, &materials, &rods)?;
     let report = estimate_time_step(&materials, &rods, &[])
         .map_err(|e| locate_dem_error(l, &material_names, e))?;
     let dt = match s.time.dt {
         DtSpec::Auto { fraction } => fraction * report.limit,
         DtSpec::Fixed(dt) => dt,
     };
+    let steps = check_steps(l, dt, &report, &materials, &rods)?;
     let r_min = s
         .rods
         .iter()
@@ -201,6 +256,7 @@ pub fn dem_inputs(l: &Loaded) -> Result<DemInputs, ScenarioError> {
         material_names,
         rods,
         report,
+        steps,
     })
 }
 
@@ -224,14 +280,15 @@ pub fn timestep_table(inp: &DemInputs, end: f64) -> String {
     }
     let dt = inp.config.dt;
     s += &format!(
-        "  chosen dt = {dt:.4e} s = {:.3} × limit{}; {} steps to t = {end} s\n",
+        "  chosen dt = {dt:.4e} s = {:.3} × limit{}; {} steps to t = {} s\n",
         dt / inp.report.limit,
         if dt > inp.report.limit {
             " (ABOVE the limit: allow_unstable_dt)"
         } else {
             ""
         },
-        (end / dt).ceil() as u64
+        fmt_num(steps_f64(end, dt)),
+        fmt_num(end)
     );
     s
 }
@@ -314,7 +371,9 @@ pub fn rod_summaries(sys: &DemSystem) -> Vec<RodSummary> {
 pub struct Summary {
     /// Scenario name.
     pub scenario: String,
-    /// `completed` or `unstable`.
+    /// `running` (written at the start by `cargo xtask run`; on disk after a kill), then
+    /// `completed`, `unstable` (a blow-up, or a non-finite figure) or `interrupted` (stopped
+    /// on request, e.g. SIGINT/SIGTERM).
     pub status: String,
     /// Diagnosis when the run stopped early.
     pub diagnosis: Option<String>,
@@ -459,15 +518,36 @@ impl Run {
         timestep_table(&self.inputs, self.loaded.scenario.time.end)
     }
 
-    /// Steps to the scenario's end time.
+    /// Steps to the scenario's end time (checked against `time.max_steps` by [`Run::new`]).
     pub fn total_steps(&self) -> u64 {
-        (self.loaded.scenario.time.end / self.system.dt()).ceil() as u64
+        self.inputs.steps
+    }
+
+    /// The run's size and a rough wall time ([`Estimate`]).
+    pub fn estimate(&self) -> Estimate {
+        Estimate::new(
+            &self.loaded,
+            self.total_steps(),
+            self.system.spheres().len(),
+        )
     }
 
     /// Runs to the scenario's end time in `output.samples` chunks, calling `on_sample` after
     /// each; an unstable stop ends the run early with status `unstable` and a diagnosis naming
     /// the criteria the step violates.
-    pub fn execute(&mut self, mut on_sample: impl FnMut(&Sample)) -> Summary {
+    pub fn execute(&mut self, on_sample: impl FnMut(&Sample)) -> Summary {
+        self.execute_until(&|| false, on_sample)
+    }
+
+    /// [`Run::execute`] that asks `stop` every [`STOP_CHECK_STEPS`] steps (and after each
+    /// sample) and, when it says so, ends after the current step with status `interrupted`
+    /// (a SIGINT/SIGTERM handler's flag, a step budget). The steps taken are the same as
+    /// without it.
+    pub fn execute_until(
+        &mut self,
+        stop: &dyn Fn() -> bool,
+        mut on_sample: impl FnMut(&Sample),
+    ) -> Summary {
         let total_steps = self.total_steps();
         let sys = &mut self.system;
         let dt = sys.dt();
@@ -475,9 +555,26 @@ impl Run {
         let chunk = total_steps.div_ceil(samples).max(1);
         let t0 = Instant::now();
         let mut status = ("completed".to_string(), None);
-        while sys.step_count() < total_steps {
+        'run: while sys.step_count() < total_steps {
             let n = chunk.min(total_steps - sys.step_count());
-            match sys.advance(n) {
+            let mut result = None;
+            let mut left = n;
+            while left > 0 {
+                if stop() {
+                    status = interrupted(sys.step_count(), sys.time());
+                    break 'run;
+                }
+                let piece = left.min(STOP_CHECK_STEPS);
+                let r = sys.advance(piece);
+                let failed = r.is_err();
+                result = Some(r);
+                if failed {
+                    break;
+                }
+                left -= piece;
+            }
+            let Some(result) = result else { continue };
+            match result {
                 Ok(stats) => {
                     let (pair_contacts, wall_contacts) = stats
                         .contacts
@@ -526,7 +623,7 @@ impl Run {
         }
         let wall = t0.elapsed().as_secs_f64();
         let sys = &self.system;
-        Summary {
+        let mut summary = Summary {
             scenario: self.loaded.scenario.name.clone(),
             status: status.0,
             diagnosis: status.1,
@@ -541,6 +638,73 @@ impl Run {
             rods: rod_summaries(sys),
             timestep: self.inputs.report.clone(),
             coupled: None,
+        };
+        summary.flag_non_finite();
+        summary
+    }
+}
+
+/// The status and diagnosis of a run stopped on request.
+fn interrupted(steps: u64, time: f64) -> (String, Option<String>) {
+    (
+        "interrupted".to_string(),
+        Some(format!(
+            "interrupted on request after step {steps} (t = {time:e} s)"
+        )),
+    )
+}
+
+impl Summary {
+    /// The first non-finite figure of the summary (`energy.bond_elastic`, `rods[1].speed`,
+    /// …), if any. The coupled `pressure_drop` and `flow_rate` are NaN by definition where the
+    /// probe line lies in a wall, and are not counted.
+    pub fn non_finite(&self) -> Option<String> {
+        let e = &self.energy;
+        let mut figures: Vec<(String, f64)> = vec![
+            ("time".into(), self.time),
+            ("dt".into(), self.dt),
+            ("energy.translational".into(), e.translational),
+            ("energy.rotational".into(), e.rotational),
+            ("energy.bond_elastic".into(), e.bond_elastic),
+            ("energy.gravitational".into(), e.gravitational),
+            ("energy.verlet_correction".into(), e.verlet_correction),
+        ];
+        for (k, r) in self.rods.iter().enumerate() {
+            figures.extend([
+                (
+                    format!("rods[{k}].centre_of_mass"),
+                    r.centre_of_mass.iter().sum(),
+                ),
+                (format!("rods[{k}].speed"), r.speed),
+                (format!("rods[{k}].end_to_end_ratio"), r.end_to_end_ratio),
+                (format!("rods[{k}].max_curvature"), r.max_curvature),
+                (format!("rods[{k}].lowest_point"), r.lowest_point),
+            ]);
+        }
+        if let Some(c) = &self.coupled {
+            figures.extend([
+                ("coupled.mean_interval".into(), c.mean_interval),
+                ("coupled.min_wall_gap".into(), c.min_wall_gap),
+            ]);
+        }
+        figures
+            .into_iter()
+            .find(|(_, v)| !v.is_finite())
+            .map(|(name, v)| format!("{name} = {v}"))
+    }
+
+    /// Marks a run whose figures are not all finite as `unstable` (never `completed` with a
+    /// NaN), naming the figure.
+    pub fn flag_non_finite(&mut self) {
+        if let Some(what) = self.non_finite() {
+            let why = format!("non-finite result: {what}");
+            self.diagnosis = Some(match self.diagnosis.take() {
+                Some(d) => format!("{d}; {why}"),
+                None => why,
+            });
+            if self.status != "interrupted" {
+                self.status = "unstable".into();
+            }
         }
     }
 }
@@ -570,6 +734,17 @@ impl Run {
     /// diagnosis (step, time, sphere or solve), and the summary is still returned.
     pub fn execute_coupled(
         &mut self,
+        on_start: impl FnOnce(&crate::schedule::TimeStepTable),
+        on_sample: impl FnMut(&CoupledSample),
+    ) -> Result<Summary, ScenarioError> {
+        self.execute_coupled_until(&|| false, on_start, on_sample)
+    }
+
+    /// [`Run::execute_coupled`] that asks `stop` after every coupling interval and, when it
+    /// says so, ends there with status `interrupted`.
+    pub fn execute_coupled_until(
+        &mut self,
+        stop: &dyn Fn() -> bool,
         on_start: impl FnOnce(&crate::schedule::TimeStepTable),
         mut on_sample: impl FnMut(&CoupledSample),
     ) -> Result<Summary, ScenarioError> {
@@ -601,8 +776,9 @@ impl Run {
                 centre_of_mass: com,
                 max_speed: s.iter().map(|s| s.velocity.length()).fold(0.0, f64::max),
             });
-            true
+            !stop()
         });
+        let stopped = r.is_ok() && c.time() < end * (1.0 - 1e-12);
         if let Err(e) = r {
             status = ("unstable".to_string(), Some(e.to_string()));
         }
@@ -618,6 +794,9 @@ impl Run {
         let flow_rate = solver.flow_rate(0, mid.x).unwrap_or(f64::NAN);
         self.system = parts.system().clone();
         let sys = &self.system;
+        if stopped {
+            status = interrupted(sys.step_count(), sys.time());
+        }
         let sp = sys.spheres();
         let (mut gap, mut gap_id) = (f64::INFINITY, u64::MAX);
         for k in 0..sp.len() {
@@ -627,7 +806,7 @@ impl Run {
                 gap_id = sp.id[k];
             }
         }
-        Ok(Summary {
+        let mut summary = Summary {
             scenario: self.loaded.scenario.name.clone(),
             status: status.0,
             diagnosis: status.1,
@@ -655,7 +834,9 @@ impl Run {
                 min_wall_gap: gap,
                 min_wall_gap_sphere: gap_id,
             }),
-        })
+        };
+        summary.flag_non_finite();
+        Ok(summary)
     }
 }
 
@@ -674,7 +855,7 @@ mod tests {
     use crate::scenario::parse;
 
     /// The DEM-only scenario.
-    const ROD_DROP: &str = include_str!("../../../scenarios/rod-drop.ron");
+    const ROD_DROP: &str = include_str!("../../../../scenarios/rod-drop.ron");
 
     #[test]
     fn an_unstable_stop_is_a_summary_naming_the_violated_criteria() {
