@@ -63,10 +63,8 @@ fn flow_section_errors_name_the_field() {
     }
     let coarse = DEFAULT_SCENARIO.replacen("CellsAcrossHeight(40)", "CellsAcrossHeight(20)", 1);
     let l = parse("test.ron", &coarse).expect("parses");
-    let mut run = Run::new(l).expect("DEM part is fine");
-    let err = run
-        .execute_coupled(|_| {}, |_| {})
-        .expect_err("d_p/h = 3 must be refused");
+    // Refused by the check, before the fluid is built or the run starts.
+    let err = Run::new(l).err().expect("d_p/h = 3 must be refused");
     let msg = err.to_string();
     for want in ["flow.grid", "d_p/h", "min_cells_per_diameter"] {
         assert!(msg.contains(want), "error should contain `{want}`: {msg}");

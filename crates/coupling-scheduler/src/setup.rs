@@ -309,13 +309,10 @@ impl CoupledSpec {
             .map_err(|e| invalid("fluid", "(see reason)", e.to_string()))
     }
 
-    /// Builds the coupled system: the fluid on the DEM's domain box with the DEM's walls as
-    /// static solids, the spheres checked against the resolution limit and the walls.
-    pub fn build(
-        &self,
-        dem: DemSystem,
-        walls: &geometry::Geometry,
-    ) -> Result<Coupler<FluidIbSide, DemSide>> {
+    /// Checks the section against a DEM system without building the fluid (what `cargo xtask
+    /// check` can know): the values, the grid fitting the domain box in whole cells, and the
+    /// smallest sphere resolved by `min_cells_per_diameter` cells. Returns the spacing h.
+    pub fn check_resolution(&self, dem: &DemSystem) -> Result<f64> {
         self.validate()?;
         let (lo, hi) = (dem.config().domain_min, dem.config().domain_max);
         let h = self.spacing(lo, hi);
@@ -338,6 +335,18 @@ impl CoupledSpec {
                 ),
             ));
         }
+        Ok(h)
+    }
+
+    /// Builds the coupled system: the fluid on the DEM's domain box with the DEM's walls as
+    /// static solids, the spheres checked against the resolution limit and the walls.
+    pub fn build(
+        &self,
+        dem: DemSystem,
+        walls: &geometry::Geometry,
+    ) -> Result<Coupler<FluidIbSide, DemSide>> {
+        self.check_resolution(&dem)?;
+        let (lo, hi) = (dem.config().domain_min, dem.config().domain_max);
         let solver = self.fluid_solver(lo, hi, walls)?;
         let config = CouplerConfig {
             scheme: self.coupling.scheme,

@@ -16,7 +16,7 @@ use crate::scenario::{DtSpec, Loaded, ScenarioError, fmt_num, memory_estimate};
 pub const NOMINAL_SPHERE_STEPS_PER_SECOND: f64 = 2.0e6;
 /// Fluid cell-steps per second assumed for the wall-time estimate of a coupled run (the pore
 /// benchmark with outer iterations, rounded down).
-pub const NOMINAL_CELL_STEPS_PER_SECOND: f64 = 2.0e4;
+pub const NOMINAL_CELL_STEPS_PER_SECOND: f64 = 2.0e5;
 
 /// Decades from its typical magnitude beyond which an input setting a too-small step is
 /// blamed for it (below, the end time is).

@@ -488,7 +488,7 @@ impl Run {
         )
         .map_err(|e| locate_dem_error(&loaded, &inputs.material_names, e))?;
         if let Some(flow) = &loaded.scenario.flow {
-            flow.validate()
+            flow.check_resolution(&system)
                 .map_err(|e| locate_coupling_error(&loaded, e))?;
         }
         Ok(Self {
