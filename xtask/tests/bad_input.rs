@@ -372,3 +372,24 @@ fn huge_numbers_are_printed_in_exponent_form() {
         assert!(msg.contains("1e308"), "`{to}`: the value as 1e308: {msg}");
     }
 }
+
+#[test]
+fn docs_breakage_example_parses() {
+    let docs = include_str!("../../docs/scenarios.md");
+    let at = docs
+        .find("```ron\n\"brittle\"")
+        .expect("the breakage example in docs/scenarios.md");
+    let block = &docs[at + 7..];
+    let block = &block[..block.find("```").expect("end of the block")];
+    let text = edit(ROD_DROP, "materials: {", &format!("materials: {{\n{block}"));
+    let l = parse("test.ron", &text).unwrap_or_else(|e| panic!("docs example refused: {e}"));
+    let b = l.scenario.materials["brittle"]
+        .breakage
+        .expect("breakage parsed as given");
+    assert_eq!(
+        (b.normal_strength, b.shear_strength),
+        (1.0e4, 1.0e4),
+        "strengths (normal, shear) from the docs example"
+    );
+    Run::new(l).unwrap_or_else(|e| panic!("docs example does not build: {e}"));
+}
