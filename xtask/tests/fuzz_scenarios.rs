@@ -1,4 +1,5 @@
-//! Issue #11's property test: the shipped scenario files mutated deterministically — every
+//! Issue #11's property test: the shipped scenario files (and three valid fixtures in
+//! `tests/data/` with the schema's other variants) mutated deterministically — every
 //! number to 0, negative, NaN, ±inf, 1e308, 5e-324 (integers also to huge counts); every field
 //! and map entry removed, duplicated and renamed; an unknown field added to every struct and
 //! enum-variant body; truncation; garbage inserted and characters overwritten (fixed seed) —
@@ -20,10 +21,17 @@ use std::time::{Duration, Instant};
 use coupling_scheduler::runner::Run;
 use coupling_scheduler::scenario::{ScenarioError, parse};
 
-/// The shipped scenarios.
-const FILES: [(&str, &str); 2] = [
+/// The shipped scenarios, and valid fixtures with the variants and optional fields they leave
+/// out (so that an unknown field in every enum variant body is tried).
+const FILES: [(&str, &str); 5] = [
     ("default.ron", include_str!("../../scenarios/default.ron")),
     ("rod-drop.ron", include_str!("../../scenarios/rod-drop.ron")),
+    ("variants-dem.ron", include_str!("data/variants-dem.ron")),
+    ("variants-flow.ron", include_str!("data/variants-flow.ron")),
+    (
+        "variants-flow2.ron",
+        include_str!("data/variants-flow2.ron"),
+    ),
 ];
 
 /// The most wall time one case may take (parse, build, and up to 768 run steps).
@@ -367,6 +375,10 @@ fn judge(case: &Case, outcome: &Outcome) -> Option<String> {
 #[test]
 fn mutated_scenarios_never_panic_hang_or_pass_nonsense() {
     let t0 = Instant::now();
+    for (name, src) in FILES {
+        let l = parse(name, src).unwrap_or_else(|e| panic!("base file {name} refused: {e}"));
+        Run::new(l).unwrap_or_else(|e| panic!("base file {name} does not build: {e}"));
+    }
     let all: Vec<Case> = FILES
         .iter()
         .enumerate()

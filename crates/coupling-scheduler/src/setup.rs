@@ -222,6 +222,32 @@ impl CoupledSpec {
             return Err(invalid("coupling.cfl", c.cfl, "must be in (0, 1]"));
         }
         positive("coupling.min_cells_per_diameter", c.min_cells_per_diameter)?;
+        // What the coupler checks again when it is built, checked here so that `check` (which
+        // builds no fluid) sees it.
+        if let Scheme::LargeInterval {
+            resistance: crate::coupler::ResistanceModel::WallCorrected { min_gap },
+        } = c.scheme
+        {
+            positive("coupling.scheme.resistance.min_gap", min_gap)?;
+        }
+        if let Some(l) = &c.lubrication {
+            l.validate().map_err(|(f, v, r)| invalid(f, v, r))?;
+        }
+        let outer = &c.outer_correctors;
+        if outer.max_iterations == 0 {
+            return Err(invalid(
+                "coupling.outer_correctors.max_iterations",
+                0,
+                "must be >= 1 (1: the plain projection)",
+            ));
+        }
+        if !(outer.load_tolerance.is_finite() && outer.load_tolerance >= 0.0) {
+            return Err(invalid(
+                "coupling.outer_correctors.load_tolerance",
+                outer.load_tolerance,
+                "must be finite and >= 0",
+            ));
+        }
         match c.fluid_step {
             FluidStep::Adaptive { dt_max } if dt_max.is_nan() || dt_max <= 0.0 => Err(invalid(
                 "coupling.fluid_step.dt_max",

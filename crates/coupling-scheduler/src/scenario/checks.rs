@@ -80,7 +80,10 @@ pub fn memory_estimate(s: &Scenario) -> MemoryEstimate {
             GridSpec::Spacing(h) => h,
             GridSpec::CellsAcrossHeight(n) => edge(2) / n as f64,
         };
-        (0..3).map(|k| (edge(k) / h).ceil().max(1.0)).product()
+        // Whole cells (round-off of an exact fit does not add a layer).
+        (0..3)
+            .map(|k| (edge(k) / h * (1.0 - 1e-9)).ceil().max(1.0))
+            .product()
     });
     let bytes = spheres * BYTES_PER_SPHERE + bonds * BYTES_PER_BOND + cells * BYTES_PER_CELL;
     MemoryEstimate {
