@@ -84,6 +84,15 @@ fn rod_inputs(l: &Loaded, k: usize, moduli: &[(&str, f64)]) -> Vec<Input> {
     v
 }
 
+/// A derived quantity: what it is, its value, the moduli it comes from (besides density and
+/// radius), whether it applies (bond quantities need two spheres).
+type Quantity<'a> = (&'a str, f64, &'a [(&'a str, f64)], bool);
+
+/// Whether a step or interval count (possibly NaN or infinite) is at most `max`.
+fn within(count: f64, max: u64) -> bool {
+    count.is_finite() && count <= max as f64
+}
+
 /// Checks every derived quantity of every rod finite and > 0: sphere mass and moment of
 /// inertia, the four bond stiffnesses, the contact shear modulus, the Rayleigh time and the
 /// bond time-step limits. The error names the input furthest from its typical magnitude and
@@ -107,7 +116,7 @@ pub fn check_derived(
         let bonded = rod.centreline.spheres() >= 2;
         let eb = [("bond_youngs_modulus", e_b)];
         let ec = [("contact.youngs_modulus", e_c)];
-        let quantities: [(&str, f64, &[(&str, f64)], bool); 9] = [
+        let quantities: [Quantity; 9] = [
             ("sphere mass 4/3 π r_p³ ρ_p", mass, &[], true),
             (
                 "moment of inertia 0.4 m r_p²",
@@ -205,7 +214,7 @@ pub fn check_steps(
     let t = &l.scenario.time;
     let steps = steps_f64(t.end, dt);
     let max = t.max_steps;
-    if !(steps <= max as f64) {
+    if !within(steps, max) {
         let (field, value, cause) = match t.dt {
             DtSpec::Fixed(_) => {
                 // A step far below the stability limit is the cause; else the end time is.
@@ -280,7 +289,7 @@ pub fn check_steps(
             FluidStep::Fixed { dt } => ("flow.coupling.fluid_step.dt", dt),
         };
         let intervals = steps_f64(t.end, interval);
-        if !(intervals <= max as f64) {
+        if !within(intervals, max) {
             return Err(l.invalid(
                 field,
                 fmt_num(interval),

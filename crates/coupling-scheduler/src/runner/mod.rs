@@ -621,23 +621,33 @@ impl Run {
                 }
             }
         }
-        let wall = t0.elapsed().as_secs_f64();
+        self.summary(status, t0.elapsed().as_secs_f64(), None)
+    }
+
+    /// The summary of the system's current state with this status, wall time and coupled
+    /// figures; a non-finite figure makes it `unstable` ([`Summary::flag_non_finite`]).
+    fn summary(
+        &self,
+        status: (String, Option<String>),
+        wall: f64,
+        coupled: Option<CoupledSummary>,
+    ) -> Summary {
         let sys = &self.system;
+        let spheres = sys.spheres().len();
         let mut summary = Summary {
             scenario: self.loaded.scenario.name.clone(),
             status: status.0,
             diagnosis: status.1,
             time: sys.time(),
             steps: sys.step_count(),
-            dt,
-            spheres: sys.spheres().len(),
+            dt: sys.dt(),
+            spheres,
             wall_seconds: wall,
-            sphere_steps_per_second: sys.spheres().len() as f64 * sys.step_count() as f64
-                / wall.max(1e-12),
+            sphere_steps_per_second: spheres as f64 * sys.step_count() as f64 / wall.max(1e-12),
             energy: sys.energy(),
             rods: rod_summaries(sys),
             timestep: self.inputs.report.clone(),
-            coupled: None,
+            coupled,
         };
         summary.flag_non_finite();
         summary
@@ -806,37 +816,22 @@ impl Run {
                 gap_id = sp.id[k];
             }
         }
-        let mut summary = Summary {
-            scenario: self.loaded.scenario.name.clone(),
-            status: status.0,
-            diagnosis: status.1,
-            time: sys.time(),
-            steps: sys.step_count(),
-            dt: sys.dt(),
-            spheres: sp.len(),
-            wall_seconds: wall,
-            sphere_steps_per_second: sp.len() as f64 * sys.step_count() as f64 / wall.max(1e-12),
-            energy: sys.energy(),
-            rods: rod_summaries(sys),
-            timestep: self.inputs.report.clone(),
-            coupled: Some(CoupledSummary {
-                table,
-                startup_table,
-                intervals: totals.step,
-                mean_interval: totals.interval / totals.step.max(1) as f64,
-                ci_over_tau,
-                fluid_seconds: totals.fluid_seconds,
-                dem_seconds: totals.dem_seconds,
-                coupler_seconds: totals.coupler_seconds,
-                cells: g.n_cells(),
-                pressure_drop,
-                flow_rate,
-                min_wall_gap: gap,
-                min_wall_gap_sphere: gap_id,
-            }),
+        let coupled = CoupledSummary {
+            table,
+            startup_table,
+            intervals: totals.step,
+            mean_interval: totals.interval / totals.step.max(1) as f64,
+            ci_over_tau,
+            fluid_seconds: totals.fluid_seconds,
+            dem_seconds: totals.dem_seconds,
+            coupler_seconds: totals.coupler_seconds,
+            cells: g.n_cells(),
+            pressure_drop,
+            flow_rate,
+            min_wall_gap: gap,
+            min_wall_gap_sphere: gap_id,
         };
-        summary.flag_non_finite();
-        Ok(summary)
+        Ok(self.summary(status, wall, Some(coupled)))
     }
 }
 
