@@ -88,5 +88,8 @@ pub use error::{DemError, ForceChannel, Owner};
 pub use material::{BondBreakage, RodMaterial};
 pub use rod::{Centreline, FreeSphereSpec, RodSpec};
 pub use spheres::{Fixity, SphereId, Spheres};
-pub use system::{DemConfig, DemSystem, EnergyReport, RodInfo, StepStats, estimate_time_step};
+pub use system::{
+    DemConfig, DemSystem, EnergyReport, RodInfo, StepStats, estimate_time_step,
+    estimate_time_step_with,
+};
 pub use timestep::{Criterion, CriterionLimit, TimeStepReport};

@@ -70,6 +70,6 @@ mod state;
 mod step;
 mod types;
 
-pub use setup::estimate_time_step;
+pub use setup::{estimate_time_step, estimate_time_step_with};
 pub use state::DemSystem;
 pub use types::{DemConfig, EnergyReport, RodInfo, StepStats};

@@ -223,17 +223,25 @@ impl Built {
     }
 }
 
+/// The time-step criteria of a built system; without contacts (`contacts` false) the
+/// Rayleigh criterion, a contact criterion, does not apply and is reported as unlimited.
 fn time_step_report(
     materials: &[RodMaterial],
     spheres: &Spheres,
     bonds: &[Bond],
+    contacts: bool,
 ) -> TimeStepReport {
     let mut rayleigh = CriterionLimit {
         criterion: Criterion::Rayleigh,
         limit: f64::INFINITY,
-        detail: "no spheres".into(),
+        detail: if contacts {
+            "no spheres".into()
+        } else {
+            "contacts off: no contact criterion".into()
+        },
     };
-    for k in 0..spheres.len() {
+    let contact_spheres = if contacts { spheres.len() } else { 0 };
+    for k in 0..contact_spheres {
         let m = &materials[spheres.material[k] as usize];
         let dt = RAYLEIGH_FRACTION
             * rayleigh_time(
@@ -299,14 +307,27 @@ fn time_step_report(
 }
 
 /// The time-step criteria for a system that would be built from these specs, without
-/// building it (to choose Δt as a fraction of the limit before [`DemSystem::new`]).
+/// building it (to choose Δt as a fraction of the limit before [`DemSystem::new`]), with
+/// contacts on (the Rayleigh criterion applies; [`estimate_time_step_with`] for a system
+/// without contacts).
 pub fn estimate_time_step(
     materials: &[RodMaterial],
     rods: &[RodSpec],
     free_spheres: &[FreeSphereSpec],
 ) -> Result<TimeStepReport, DemError> {
+    estimate_time_step_with(materials, rods, free_spheres, true)
+}
+
+/// [`estimate_time_step`] for a system with `contacts` on or off ([`DemConfig::contacts`]):
+/// without contacts the Rayleigh criterion does not limit the step, only the bonds do.
+pub fn estimate_time_step_with(
+    materials: &[RodMaterial],
+    rods: &[RodSpec],
+    free_spheres: &[FreeSphereSpec],
+    contacts: bool,
+) -> Result<TimeStepReport, DemError> {
     let b = build(materials, rods, free_spheres)?;
-    Ok(time_step_report(materials, &b.spheres, &b.bonds))
+    Ok(time_step_report(materials, &b.spheres, &b.bonds, contacts))
 }
 
 impl DemSystem {
@@ -345,7 +366,7 @@ impl DemSystem {
         }
         check_overlaps(&spheres, &bonds, &owners)?;
         check_wall_overlaps(&spheres, &owners, &config.walls)?;
-        let report = time_step_report(&materials, &spheres, &bonds);
+        let report = time_step_report(&materials, &spheres, &bonds, config.contacts);
         if config.dt > report.limit && !config.allow_unstable_dt {
             return Err(DemError::TimeStepTooLarge {
                 dt: config.dt,

@@ -36,7 +36,8 @@ pub struct DemConfig {
     pub walls: geometry::Geometry,
     /// Contact material of the walls.
     pub wall_material: contact_hertz::Material,
-    /// Compute contacts (false: bonds, loads and gravity only, e.g. an isolated rod).
+    /// Compute contacts (false: bonds, loads and gravity only, e.g. an isolated rod; the
+    /// Rayleigh criterion, a contact criterion, then does not limit the step).
     #[serde(default = "default_true")]
     pub contacts: bool,
     /// Speed bound of the stability check (m/s); default `0.5 r_min / Δt`.
