@@ -393,3 +393,32 @@ fn docs_breakage_example_parses() {
     );
     Run::new(l).unwrap_or_else(|e| panic!("docs example does not build: {e}"));
 }
+
+#[test]
+fn a_wall_through_a_periodic_face_must_continue_through_the_other() {
+    // The default pore, periodic along x: the teeth sit mid-channel, so a post through the
+    // low x face only is solid next to one periodic face and free next to the other.
+    let periodic = edit(
+        DEFAULT_SCENARIO,
+        "x: PressureDrop(pressure: 10.0),",
+        "x: PeriodicFlowRate(flow_rate: 1.0e-13),",
+    );
+    let l = parse("test.ron", &periodic).expect("parses");
+    Run::new(l).unwrap_or_else(|e| panic!("teeth away from the periodic faces refused: {e}"));
+    let post = edit(
+        &periodic,
+        "    walls: [",
+        "    walls: [\n        (name: \"inlet post\", shape: Cylinder(start: (-5.0e-6, 5.0e-6, 0.0), end: (5.0e-6, 5.0e-6, 0.0), radius: 3.0e-6, free: Outside)),",
+    );
+    let e = rejected(&post);
+    assert_names(
+        &e,
+        "flow.boundaries.x",
+        &["wall `inlet post` (walls[0])", "periodic faces normal to x"],
+    );
+    // Through a no-slip face the wall is clipped (the default's teeth cross floor and
+    // ceiling): accepted.
+    let clipped = edit(&post, "PeriodicFlowRate(flow_rate: 1.0e-13)", "Walls");
+    Run::new(parse("test.ron", &clipped).expect("parses"))
+        .unwrap_or_else(|e| panic!("a wall through a no-slip face refused: {e}"));
+}

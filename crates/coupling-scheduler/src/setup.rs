@@ -361,7 +361,60 @@ impl CoupledSpec {
                 ),
             ));
         }
+        self.check_periodic_walls(lo, hi, h, &dem.config().walls)?;
         Ok(h)
+    }
+
+    /// Walls are clipped by the domain box (the fluid and the DEM see the part inside it; a
+    /// solid through a no-slip or open face fills the cells at that face). Across a periodic
+    /// axis the flow leaving one face enters the other, so a wall must be the same next to
+    /// both faces: sampled on a 32 × 32 grid of points half a cell inside each face, a point
+    /// solid on one side and free on the other is an error naming the wall and the axis.
+    fn check_periodic_walls(
+        &self,
+        lo: DVec3,
+        hi: DVec3,
+        h: f64,
+        walls: &geometry::Geometry,
+    ) -> Result<()> {
+        const SAMPLES: usize = 32;
+        let b = &self.boundaries;
+        for (axis, name, bc) in [(0, "x", b.x), (1, "y", b.y), (2, "z", b.z)] {
+            if !matches!(bc, AxisBc::Periodic | AxisBc::PeriodicFlowRate { .. }) {
+                continue;
+            }
+            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+            for (k, w) in walls.walls.iter().enumerate() {
+                for i in 0..SAMPLES {
+                    for j in 0..SAMPLES {
+                        let mut p = lo;
+                        p[u] += (hi[u] - lo[u]) * (i as f64 + 0.5) / SAMPLES as f64;
+                        p[v] += (hi[v] - lo[v]) * (j as f64 + 0.5) / SAMPLES as f64;
+                        let (mut a, mut c) = (p, p);
+                        a[axis] = lo[axis] + 0.5 * h;
+                        c[axis] = hi[axis] - 0.5 * h;
+                        let solid = |q: DVec3| w.shape.signed_distance(q) < 0.0;
+                        if solid(a) != solid(c) {
+                            let at = |q: DVec3| format!("({:e}, {:e}, {:e})", q.x, q.y, q.z);
+                            let (s_pt, f_pt) = if solid(a) { (a, c) } else { (c, a) };
+                            return Err(invalid(
+                                &format!("boundaries.{name}"),
+                                "periodic",
+                                format!(
+                                    "wall `{}` (walls[{k}]) is solid at {} and free at {}, \
+                                     next to the two periodic faces normal to {name}: a solid \
+                                     crossing a periodic face must continue through the other",
+                                    w.name,
+                                    at(s_pt),
+                                    at(f_pt)
+                                ),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Builds the coupled system: the fluid on the DEM's domain box with the DEM's walls as
