@@ -315,6 +315,17 @@ fn derived_quantities_are_finite_and_blame_the_input() {
             "claims coinciding spheres: {msg}"
         );
     }
+    // A wall modulus that makes the walls as soft as nothing.
+    let e = rejected(&edit(
+        ROD_DROP,
+        "    wall_material: (\n        youngs_modulus: 1.0e6,",
+        "    wall_material: (\n        youngs_modulus: 5.0e-324,",
+    ));
+    assert_names(
+        &e,
+        "wall_material.youngs_modulus",
+        &["wall contact modulus"],
+    );
     // A radius that underflows r³: blames the radius.
     let text = ROD_DROP.replace("radius: 1.0e-3,", "radius: 1.0e-120,");
     let e = rejected(&text);

@@ -177,6 +177,36 @@ pub fn check_derived(
                 ));
             }
         }
+        // The Hertz modulus of a sphere–wall contact, 1/E* = (1−ν_w²)/E_w + (1−ν²)/E: a wall
+        // modulus that underflows makes the walls silently soft as air.
+        let w = &l.scenario.wall_material;
+        let (nu_w, nu_c) = (w.poisson_ratio, m.contact.poisson_ratio);
+        let e_star = 1.0 / ((1.0 - nu_w * nu_w) / w.youngs_modulus + (1.0 - nu_c * nu_c) / e_c);
+        if !(e_star.is_finite() && e_star > 0.0) {
+            let inputs = [
+                Input {
+                    field: "wall_material.youngs_modulus".into(),
+                    value: w.youngs_modulus,
+                    typical: 1e7,
+                },
+                Input {
+                    field: format!("materials.{:?}.contact.youngs_modulus", spec.material),
+                    value: e_c,
+                    typical: 1e7,
+                },
+            ];
+            let b = blame(&inputs);
+            return Err(l.invalid(
+                &b.field,
+                fmt_num(b.value),
+                format!(
+                    "gives the wall contact modulus E* of rods[{k}] = {} (from {}): must be \
+                     finite and > 0",
+                    fmt_num(e_star),
+                    list(&inputs)
+                ),
+            ));
+        }
     }
     Ok(())
 }
