@@ -118,12 +118,22 @@ fn read_summary(out: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("summary.json is not JSON ({e}): {text}"))
 }
 
-/// Starts `xtask run` on the long scenario into `out` (holding a stale `completed` summary),
-/// waits until its summary says `running`, sends `signal`, and returns the exit status and
-/// the final summary.
+/// Starts `xtask run` on the long DEM scenario into `out` (holding a stale `completed`
+/// summary), waits until its summary says `running`, sends `signal`, and returns the exit
+/// status and the final summary.
 fn interrupt(name: &str, signal: &str) -> (std::process::ExitStatus, serde_json::Value, String) {
     let d = scratch(name);
     let scenario = long_scenario(&d);
+    interrupt_run(&d, &scenario, signal, Duration::from_millis(500))
+}
+
+/// [`interrupt`] for any scenario file, sending `signal` `after` the `running` summary.
+fn interrupt_run(
+    d: &Path,
+    scenario: &Path,
+    signal: &str,
+    after: Duration,
+) -> (std::process::ExitStatus, serde_json::Value, String) {
     let out = d.join("out");
     std::fs::create_dir_all(&out).expect("out");
     std::fs::write(
@@ -134,7 +144,7 @@ fn interrupt(name: &str, signal: &str) -> (std::process::ExitStatus, serde_json:
     let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
         .args(["run", "--quiet", "--out"])
         .arg(&out)
-        .arg(&scenario)
+        .arg(scenario)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -153,7 +163,7 @@ fn interrupt(name: &str, signal: &str) -> (std::process::ExitStatus, serde_json:
     }
     let v = read_summary(&out);
     assert_eq!(v["status"], "running", "the summary at the start: {v}");
-    std::thread::sleep(Duration::from_millis(500));
+    std::thread::sleep(after);
     let sent = Command::new("kill")
         .args([signal, &child.id().to_string()])
         .status()
@@ -164,9 +174,9 @@ fn interrupt(name: &str, signal: &str) -> (std::process::ExitStatus, serde_json:
         if let Some(s) = child.try_wait().expect("wait") {
             break s;
         }
-        if t1.elapsed() > Duration::from_secs(30) {
+        if t1.elapsed() > Duration::from_secs(120) {
             let _ = child.kill();
-            panic!("xtask still running 30 s after {signal}");
+            panic!("xtask still running 120 s after {signal}");
         }
         std::thread::sleep(Duration::from_millis(20));
     };
@@ -176,7 +186,7 @@ fn interrupt(name: &str, signal: &str) -> (std::process::ExitStatus, serde_json:
         let _ = e.read_to_string(&mut err);
     }
     let v = read_summary(&out);
-    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(d);
     (status, v, err)
 }
 
@@ -215,5 +225,48 @@ fn sigkill_leaves_a_running_summary() {
     assert_eq!(
         v["status"], "running",
         "after SIGKILL the summary on disk must say the run is incomplete: {v}"
+    );
+}
+
+#[test]
+fn check_prints_the_steps_and_the_estimate() {
+    let rod_drop = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/rod-drop.ron");
+    let out = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .arg("check")
+        .arg(&rod_drop)
+        .output()
+        .expect("xtask check runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "check exit status {}: {text}",
+        out.status
+    );
+    for want in [
+        "23677 steps to t = 1 s",
+        "estimate: 23677 DEM steps of 40 spheres",
+        "wall time",
+    ] {
+        assert!(
+            text.contains(want),
+            "check output should contain `{want}`: {text}"
+        );
+    }
+}
+
+#[test]
+fn sigterm_ends_a_coupled_run_after_the_current_interval() {
+    let d = scratch("sigterm-coupled");
+    let scenario = d.join("pore.ron");
+    std::fs::write(&scenario, coupling_scheduler::scenario::DEFAULT_SCENARIO).expect("written");
+    let (status, v, err) = interrupt_run(&d, &scenario, "-TERM", Duration::from_millis(1500));
+    assert!(!status.success(), "exit status {status}, expected non-zero");
+    assert_eq!(
+        v["status"], "interrupted",
+        "final summary status; stderr: {err}; summary: {v}"
+    );
+    assert!(
+        v["coupled"]["intervals"].as_u64().is_some_and(|n| n >= 1),
+        "the coupled figures of the intervals done: {v}"
     );
 }

@@ -2,7 +2,9 @@
 //!
 //! The DEM part — domain, materials, walls, rods, time control — is what exists today; the
 //! fluid, coupling and output sections arrive with their issues as further optional fields.
-//! Unknown fields are errors; every error names the field path and its line:column in the file
+//! Unknown fields are errors (in enum variants too), and so are keys written twice; names,
+//! counts (against a memory estimate, before anything is allocated) and ranges are checked at
+//! parse time; every error names the field path and its line:column in the file
 //! ([`locate`](mod@locate) maps field paths to positions). [`load`] reads a file (or the
 //! built-in default) and [`parse`] checks text; [`crate::runner`] builds the DEM system and
 //! runs it.
