@@ -228,6 +228,32 @@ impl CoupledSpec {
             return Err(invalid("coupling.cfl", c.cfl, "must be in (0, 1]"));
         }
         positive("coupling.min_cells_per_diameter", c.min_cells_per_diameter)?;
+        // What the coupler checks again when it is built, checked here so that `check` (which
+        // builds no fluid) sees it.
+        if let Scheme::LargeInterval {
+            resistance: crate::coupler::ResistanceModel::WallCorrected { min_gap },
+        } = c.scheme
+        {
+            positive("coupling.scheme.resistance.min_gap", min_gap)?;
+        }
+        if let Some(l) = &c.lubrication {
+            l.validate().map_err(|(f, v, r)| invalid(f, v, r))?;
+        }
+        let outer = &c.outer_correctors;
+        if outer.max_iterations == 0 {
+            return Err(invalid(
+                "coupling.outer_correctors.max_iterations",
+                0,
+                "must be >= 1 (1: the plain projection)",
+            ));
+        }
+        if !(outer.load_tolerance.is_finite() && outer.load_tolerance >= 0.0) {
+            return Err(invalid(
+                "coupling.outer_correctors.load_tolerance",
+                outer.load_tolerance,
+                "must be finite and >= 0",
+            ));
+        }
         match c.fluid_step {
             FluidStep::Adaptive { dt_max } if dt_max.is_nan() || dt_max <= 0.0 => Err(invalid(
                 "coupling.fluid_step.dt_max",
@@ -316,13 +342,10 @@ impl CoupledSpec {
             .map_err(|e| invalid("fluid", "(see reason)", e.to_string()))
     }
 
-    /// Builds the coupled system: the fluid on the DEM's domain box with the DEM's walls as
-    /// static solids, the spheres checked against the resolution limit and the walls.
-    pub fn build(
-        &self,
-        dem: DemSystem,
-        walls: &geometry::Geometry,
-    ) -> Result<Coupler<FluidIbSide, DemSide>> {
+    /// Checks the section against a DEM system without building the fluid (what `cargo xtask
+    /// check` can know): the values, the grid fitting the domain box in whole cells, and the
+    /// smallest sphere resolved by `min_cells_per_diameter` cells. Returns the spacing h.
+    pub fn check_resolution(&self, dem: &DemSystem) -> Result<f64> {
         self.validate()?;
         let (lo, hi) = (dem.config().domain_min, dem.config().domain_max);
         let h = self.spacing(lo, hi);
@@ -345,6 +368,71 @@ impl CoupledSpec {
                 ),
             ));
         }
+        self.check_periodic_walls(lo, hi, h, &dem.config().walls)?;
+        Ok(h)
+    }
+
+    /// Walls are clipped by the domain box (the fluid and the DEM see the part inside it; a
+    /// solid through a no-slip or open face fills the cells at that face). Across a periodic
+    /// axis the flow leaving one face enters the other, so a wall must be the same next to
+    /// both faces: sampled on a 32 × 32 grid of points half a cell inside each face, a point
+    /// solid on one side and free on the other is an error naming the wall and the axis.
+    fn check_periodic_walls(
+        &self,
+        lo: DVec3,
+        hi: DVec3,
+        h: f64,
+        walls: &geometry::Geometry,
+    ) -> Result<()> {
+        const SAMPLES: usize = 32;
+        let b = &self.boundaries;
+        for (axis, name, bc) in [(0, "x", b.x), (1, "y", b.y), (2, "z", b.z)] {
+            if !matches!(bc, AxisBc::Periodic | AxisBc::PeriodicFlowRate { .. }) {
+                continue;
+            }
+            let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+            for (k, w) in walls.walls.iter().enumerate() {
+                for i in 0..SAMPLES {
+                    for j in 0..SAMPLES {
+                        let mut p = lo;
+                        p[u] += (hi[u] - lo[u]) * (i as f64 + 0.5) / SAMPLES as f64;
+                        p[v] += (hi[v] - lo[v]) * (j as f64 + 0.5) / SAMPLES as f64;
+                        let (mut a, mut c) = (p, p);
+                        a[axis] = lo[axis] + 0.5 * h;
+                        c[axis] = hi[axis] - 0.5 * h;
+                        let solid = |q: DVec3| w.shape.signed_distance(q) < 0.0;
+                        if solid(a) != solid(c) {
+                            let at = |q: DVec3| format!("({:e}, {:e}, {:e})", q.x, q.y, q.z);
+                            let (s_pt, f_pt) = if solid(a) { (a, c) } else { (c, a) };
+                            return Err(invalid(
+                                &format!("boundaries.{name}"),
+                                "periodic",
+                                format!(
+                                    "wall `{}` (walls[{k}]) is solid at {} and free at {}, \
+                                     next to the two periodic faces normal to {name}: a solid \
+                                     crossing a periodic face must continue through the other",
+                                    w.name,
+                                    at(s_pt),
+                                    at(f_pt)
+                                ),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Builds the coupled system: the fluid on the DEM's domain box with the DEM's walls as
+    /// static solids, the spheres checked against the resolution limit and the walls.
+    pub fn build(
+        &self,
+        dem: DemSystem,
+        walls: &geometry::Geometry,
+    ) -> Result<Coupler<FluidIbSide, DemSide>> {
+        self.check_resolution(&dem)?;
+        let (lo, hi) = (dem.config().domain_min, dem.config().domain_max);
         let solver = self.fluid_solver(lo, hi, walls)?;
         let config = CouplerConfig {
             scheme: self.coupling.scheme,
