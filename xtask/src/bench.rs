@@ -332,7 +332,7 @@ fn pore(cavity_rates: &[f64]) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Figures of one coupled run of the default scenario.
+/// Figures of one coupled run.
 struct CoupledFigures {
     intervals: u64,
     wall: f64,
@@ -341,14 +341,51 @@ struct CoupledFigures {
     coupler: f64,
     cells: usize,
     ci_over_tau: f64,
+    /// The fluid's own phase split over the coupled run (s).
+    phases: fluid_ib::PhaseSeconds,
     /// Seconds per step of the same fluid alone (no spheres) over the same number of steps.
     fluid_alone: f64,
+}
+
+/// Runs `c` until `stop` says so (at most `max_intervals`), then `alone` (the same fluid
+/// without spheres) over the same sequence of steps.
+fn measure_coupled<P: coupling_scheduler::ParticleSide>(
+    mut c: coupling_scheduler::Coupler<coupling_scheduler::adapters::FluidIbSide, P>,
+    mut alone: fluid_ib::FluidSolver,
+    max_intervals: u64,
+    end: f64,
+) -> anyhow::Result<CoupledFigures> {
+    c.fluid_mut().solver_mut().reset_phase_seconds();
+    let t0 = Instant::now();
+    let mut dts = Vec::new();
+    while c.steps() < max_intervals && c.time() < end * (1.0 - 1e-12) {
+        dts.push(c.step()?.interval);
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let t = *c.totals();
+    let t1 = Instant::now();
+    for &dt in &dts {
+        alone.advance(dt, &[])?;
+    }
+    let fluid_alone = t1.elapsed().as_secs_f64() / t.step.max(1) as f64;
+    let s = c.fluid().solver();
+    Ok(CoupledFigures {
+        intervals: t.step,
+        wall,
+        fluid: t.fluid_seconds,
+        dem: t.dem_seconds,
+        coupler: t.coupler_seconds,
+        cells: s.grid().n_cells(),
+        ci_over_tau: c.table().ci_over_tau,
+        phases: *s.phase_seconds(),
+        fluid_alone,
+    })
 }
 
 /// The default scenario (`scenarios/default.ron`) to `end` seconds on `threads` threads, then
 /// its fluid alone (the same grid, walls and boundary conditions, no spheres) over the same
 /// sequence of steps.
-fn coupled_once(threads: usize, end: f64) -> anyhow::Result<CoupledFigures> {
+fn coupled_default(threads: usize, end: f64) -> anyhow::Result<CoupledFigures> {
     use coupling_scheduler::runner::Run;
     use coupling_scheduler::scenario::{DEFAULT_SCENARIO, parse};
     let text = DEFAULT_SCENARIO.replacen("end: 0.012", &format!("end: {end:e}"), 1);
@@ -360,44 +397,34 @@ fn coupled_once(threads: usize, end: f64) -> anyhow::Result<CoupledFigures> {
             run.inputs().config.domain_min,
             run.inputs().config.domain_max,
         );
-        let mut c = spec.build(run.system().clone(), &walls)?;
-        let t0 = Instant::now();
-        let mut dts = Vec::new();
-        c.run_until(end, |_, r| {
-            dts.push(r.interval);
-            true
-        })?;
-        let wall = t0.elapsed().as_secs_f64();
-        let t = *c.totals();
-        let ci_over_tau = c.table().ci_over_tau;
-        let cells = c.fluid().solver().grid().n_cells();
-        let mut alone = spec.fluid_solver(lo, hi, &walls)?;
-        let t1 = Instant::now();
-        for &dt in &dts {
-            alone.advance(dt, &[])?;
-        }
-        Ok(CoupledFigures {
-            intervals: t.step,
-            wall,
-            fluid: t.fluid_seconds,
-            dem: t.dem_seconds,
-            coupler: t.coupler_seconds,
-            cells,
-            ci_over_tau,
-            fluid_alone: t1.elapsed().as_secs_f64() / t.step.max(1) as f64,
-        })
+        let c = spec.build(run.system().clone(), &walls)?;
+        let alone = spec.fluid_solver(lo, hi, &walls)?;
+        measure_coupled(c, alone, u64::MAX, end)
     })?
 }
 
-/// `cargo xtask bench coupled`: the default coupled run (shortened to 3 ms), 1 and 2 threads,
-/// with the wall time per interval split into fluid, DEM and coupler, and the fluid's
-/// cell-steps/s inside the coupled loop over the same fluid alone.
-fn coupled() -> anyhow::Result<()> {
-    let end = 3e-3;
-    println!("coupled bench: scenarios/default.ron to t = {end} s (rod in the pore channel)");
+/// Validation case D3's 6-sphere rod (d/h = 4, Stokes limit) for `intervals` intervals on
+/// `threads` threads, then its fluid alone.
+fn coupled_d3(threads: usize, intervals: u64) -> anyhow::Result<CoupledFigures> {
+    use validation::coupled::rods::{RodShear, rod_in_shear, shear_fluid};
+    let case = RodShear::d3(6, 4.0);
+    bench_cases::fluid::in_pool(threads, || -> anyhow::Result<CoupledFigures> {
+        let c = rod_in_shear(&case).map_err(anyhow::Error::msg)?;
+        let (alone, _) = shear_fluid(&case).map_err(anyhow::Error::msg)?;
+        measure_coupled(c, alone, intervals, f64::INFINITY)
+    })?
+}
+
+/// Prints one case's figures at 1 and 2 threads.
+fn print_coupled(
+    title: &str,
+    alone_note: Option<&str>,
+    run: impl Fn(usize) -> anyhow::Result<CoupledFigures>,
+) -> anyhow::Result<()> {
+    println!("{title}");
     let mut one = None;
     for threads in [1usize, 2] {
-        let f = coupled_once(threads, end)?;
+        let f = run(threads)?;
         let n = f.intervals as f64;
         let per = |x: f64| 1e3 * x / n;
         let inside = f.cells as f64 * n / f.fluid;
@@ -412,13 +439,29 @@ fn coupled() -> anyhow::Result<()> {
             per(f.wall - f.fluid - f.dem - f.coupler),
             f.ci_over_tau
         );
+        let p = &f.phases;
         println!(
-            "    fluid: {:.3e} cell-steps/s in the coupled loop, {:.3e} alone ({} cells): ratio {:.2} (target >= 0.8)",
-            inside,
-            alone,
-            f.cells,
-            inside / alone
+            "    fluid phases (ms/interval): advection {:.1}, viscous solves {:.1}, pressure {:.1}, IB update and loads {:.1}, operators {:.1}, other {:.1}",
+            per(p.advection),
+            per(p.viscous),
+            per(p.pressure),
+            per(p.ib),
+            per(p.operators),
+            per(p.other())
         );
+        match alone_note {
+            None => println!(
+                "    fluid: {:.3e} cell-steps/s in the coupled loop, {:.3e} alone ({} cells): ratio {:.2} (target >= 0.8)",
+                inside,
+                alone,
+                f.cells,
+                inside / alone
+            ),
+            Some(note) => println!(
+                "    fluid: {:.3e} cell-steps/s in the coupled loop ({} cells); alone {:.3e} ({note})",
+                inside, f.cells, alone
+            ),
+        }
         if threads == 1 {
             one = Some(f.wall / n);
         } else if let Some(w1) = one {
@@ -429,6 +472,26 @@ fn coupled() -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// `cargo xtask bench coupled`: the default coupled run (shortened to 3 ms) and validation
+/// case D3's 6-sphere rod (40 intervals), 1 and 2 threads, with the wall time per interval
+/// split into fluid (and the fluid's own phases), DEM and coupler, and the fluid's
+/// cell-steps/s inside the coupled loop over the same fluid alone.
+fn coupled() -> anyhow::Result<()> {
+    let end = 3e-3;
+    print_coupled(
+        &format!("coupled bench: scenarios/default.ron to t = {end} s (rod in the pore channel)"),
+        None,
+        |threads| coupled_default(threads, end),
+    )?;
+    print_coupled(
+        "coupled bench: validation D3, 6-sphere rod in Couette shear (d/h = 4, Stokes limit), 40 intervals",
+        Some(
+            "not a ratio: without the rod the linear Couette profile is already the discrete solution, so the alone solver has nothing to solve",
+        ),
+        |threads| coupled_d3(threads, 40),
+    )
 }
 
 /// Runs the named benchmark group.

@@ -175,8 +175,9 @@ fn angle_near(p: DVec3, near: f64) -> f64 {
     a + (2.0 * PI) * ((near - a) / (2.0 * PI)).round()
 }
 
-/// Builds the case: the Couette box, the rod centred in it at φ₀, the coupler.
-pub fn rod_in_shear(case: &RodShear) -> Result<Coupler<FluidIbSide, DemSide>, String> {
+/// The case's fluid alone: the Couette box in its Stokes limit, started in the linear
+/// profile; and the box size (m).
+pub fn shear_fluid(case: &RodShear) -> Result<(FluidSolver, DVec3), String> {
     let h = 2.0 * A / case.d_h;
     let l = case.length();
     let nl = (case.box_over_length * l / h).round() as usize;
@@ -198,6 +199,16 @@ pub fn rod_in_shear(case: &RodShear) -> Result<Coupler<FluidIbSide, DemSide>, St
         .build()
         .map_err(|e| e.to_string())?;
     solver.set_velocity(|x| DVec3::new(gamma * (x.y - 0.5 * ly), 0.0, 0.0));
+    Ok((solver, DVec3::new(lx, ly, lz)))
+}
+
+/// Builds the case: the Couette box, the rod centred in it at φ₀, the coupler.
+pub fn rod_in_shear(case: &RodShear) -> Result<Coupler<FluidIbSide, DemSide>, String> {
+    let (solver, size) = shear_fluid(case)?;
+    let h = 2.0 * A / case.d_h;
+    let l = case.length();
+    let (lx, ly, lz) = (size.x, size.y, size.z);
+    let gamma = case.shear_rate;
     let dir = DVec3::new(case.phi0.sin(), case.phi0.cos(), 0.0);
     // Centre off the grid nodes, so no symmetry of the grid helps.
     let centre = DVec3::new(0.5 * lx, 0.5 * ly, 0.5 * lz) + DVec3::new(0.13, 0.29, 0.41) * h;
