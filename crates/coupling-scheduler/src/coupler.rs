@@ -128,6 +128,34 @@ pub struct StepReport {
     pub coupler_seconds: f64,
 }
 
+/// Consecutive intervals of a sphere's velocity change alternating in sign, growing by more
+/// than [`BOUND_GROWTH`] and larger than [`BOUND_SIGNIFICANT`] of its speed, after which the
+/// large-interval scheme reports its stability bound violated
+/// ([`CouplingError::ResistanceBound`]): the signature of a fixed-point factor below −1.
+pub const BOUND_STREAK: u32 = 5;
+
+/// Growth of the velocity change per interval that counts toward [`BOUND_STREAK`].
+pub const BOUND_GROWTH: f64 = 1.2;
+
+/// Smallest velocity change, over the sphere's speed, that counts toward [`BOUND_STREAK`].
+pub const BOUND_SIGNIFICANT: f64 = 1e-2;
+
+/// One sphere's record for the large-interval bound check.
+#[derive(Debug, Clone, Copy, Default)]
+struct BoundWatch {
+    /// Velocity at the start of the last interval, and the fluid's force computed with it.
+    velocity: DVec3,
+    force: DVec3,
+    /// Whether `velocity` and `force` hold a previous interval.
+    seen: bool,
+    /// Velocity change over the last interval.
+    change: DVec3,
+    /// Consecutive alternating, growing, significant changes.
+    streak: u32,
+    /// Measured over assumed resistance, from the last two intervals (NaN if undefined).
+    ratio: f64,
+}
+
 /// Drives a fluid side and a particle side together.
 pub struct Coupler<F: FluidSide, P: ParticleSide> {
     fluid: F,
@@ -148,6 +176,8 @@ pub struct Coupler<F: FluidSide, P: ParticleSide> {
     steps: u64,
     table: TimeStepTable,
     totals: StepReport,
+    /// Per sphere (ascending id), the large-interval bound check.
+    watch: Vec<BoundWatch>,
 }
 
 impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
@@ -221,6 +251,7 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
             steps: 0,
             table: empty_table(),
             totals: StepReport::default(),
+            watch: Vec::new(),
         };
         c.particles.spheres(&mut c.spheres);
         c.table = c.plan()?;
@@ -377,7 +408,9 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
                 scheme_bound = "large-interval bound: stable for any CI while each sphere's \
                      resistance C is at least half its true self-resistance (fixed-point \
                      factor |1 - C_true/C| < 1); the linear part is integrated exactly in the \
-                     DEM kicks, so Delta t_DEM is bounded by eq 11 and the bonds only"
+                     DEM kicks, so Delta t_DEM is bounded by eq 11 and the bonds only; \
+                     enforced: a sphere whose velocity change alternates in sign and grows for \
+                     5 intervals stops the run, naming the sphere and the measured ratio"
                     .into();
                 format!(
                     "large-interval (loads linearised in the sphere velocity, resistance {})",
@@ -649,6 +682,15 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
                 torque: l.torque,
             };
             held += l.force * ci;
+            self.watch.resize(self.spheres.len(), BoundWatch::default());
+            let w = &mut self.watch[self.loads.len()];
+            let dv = s.velocity - w.velocity;
+            w.ratio = if w.seen && dv.length_squared() > 0.0 && r.translational > 0.0 {
+                -(l.force - w.force).dot(dv) / dv.length_squared() / r.translational
+            } else {
+                f64::NAN
+            };
+            (w.velocity, w.force, w.seen) = (s.velocity, l.force, true);
             self.loads.push(LinearisedLoad {
                 load,
                 velocity: s.velocity,
@@ -676,6 +718,7 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
             self.returned.push(j);
         }
         self.steps = step;
+        self.check_bound(&before, step)?;
         let t5 = Instant::now();
         let rep = StepReport {
             step,
@@ -699,6 +742,34 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
         t.dem_seconds += rep.dem_seconds;
         t.coupler_seconds += rep.coupler_seconds;
         Ok(rep)
+    }
+
+    /// The large-interval scheme's stability bound (docs/coupling.md, "Stability"): with a
+    /// fixed-point factor `1 − C_t/C` below −1 a sphere's velocity change alternates in sign
+    /// and grows every interval. After [`BOUND_STREAK`] such intervals the run stops with
+    /// [`CouplingError::ResistanceBound`], naming the sphere and the measured resistance ratio.
+    fn check_bound(&mut self, before: &[SphereState], step: u64) -> Result<()> {
+        if !matches!(self.config.scheme, Scheme::LargeInterval { .. }) {
+            return Ok(());
+        }
+        for ((a, b), w) in before.iter().zip(&self.spheres).zip(&mut self.watch) {
+            let dv = b.velocity - a.velocity;
+            let speed = a.velocity.length().max(b.velocity.length());
+            let counts = dv.dot(w.change) < 0.0
+                && dv.length() > BOUND_GROWTH * w.change.length()
+                && dv.length() > BOUND_SIGNIFICANT * speed;
+            w.streak = if counts { w.streak + 1 } else { 0 };
+            w.change = dv;
+            if w.streak >= BOUND_STREAK {
+                return Err(CouplingError::ResistanceBound {
+                    sphere: b.id,
+                    step,
+                    streak: w.streak,
+                    ratio: w.ratio,
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Steps until the simulated time reaches `end` (the last step may end past it by less

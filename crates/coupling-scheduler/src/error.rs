@@ -32,15 +32,22 @@ pub enum CouplingError {
         /// The sphere that sets the limit.
         sphere: u64,
     },
-    /// The large-interval scheme's own stability bound is violated.
+    /// The large-interval scheme's own stability bound is violated: a sphere's velocity
+    /// change alternated in sign and grew over [`crate::coupler::BOUND_STREAK`] intervals.
     #[error(
-        "large-interval scheme unstable for sphere id {sphere}: measured/assumed resistance ratio {ratio:.3} \
-         is outside (0, 2) (the fixed-point factor |1 - ratio| must stay below 1)"
+        "large-interval scheme unstable for sphere id {sphere} at coupling step {step}: its velocity \
+         change alternated in sign and grew for {streak} intervals; measured/assumed resistance ratio \
+         {ratio:.3} (the fixed-point factor |1 - ratio| must stay below 1, i.e. the ratio in (0, 2))"
     )]
     ResistanceBound {
         /// The sphere.
         sphere: u64,
-        /// Measured over assumed self-resistance.
+        /// Coupling step (1-based) at which it was detected.
+        step: u64,
+        /// Consecutive intervals of alternating, growing velocity change.
+        streak: u32,
+        /// Measured (secant of the fluid's load against the sphere velocity between the last
+        /// two intervals) over assumed self-resistance.
         ratio: f64,
     },
     /// The fluid solver failed.

@@ -222,3 +222,90 @@ fn strict_adaptive_interval_is_the_eq14_limit() {
         assert!(text.contains(want), "table lacks {want}:\n{text}");
     }
 }
+
+/// The mock Stokes fluid whose coupler-facing viscosity is `1/k` of the one it computes its
+/// drag with: the large-interval scheme then assumes `C = C_true / k`.
+struct Misjudged {
+    inner: StokesFluid,
+    k: f64,
+}
+
+impl coupling_scheduler::FluidSide for Misjudged {
+    fn advance(&mut self, dt: f64, s: &[SphereState]) -> Result<(), coupling_scheduler::SideError> {
+        self.inner.advance(dt, s)
+    }
+    fn loads(&self) -> &[coupling_scheduler::Load] {
+        self.inner.loads()
+    }
+    fn stable_dt(&self, s: &[SphereState]) -> f64 {
+        self.inner.stable_dt(s)
+    }
+    fn density(&self) -> f64 {
+        self.inner.density()
+    }
+    fn viscosity(&self) -> f64 {
+        self.inner.viscosity() / self.k
+    }
+    fn time(&self) -> f64 {
+        self.inner.time()
+    }
+    fn velocity_at(&self, x: DVec3) -> DVec3 {
+        self.inner.velocity_at(x)
+    }
+    fn wall_distance(&self, x: DVec3) -> f64 {
+        self.inner.wall_distance(x)
+    }
+    fn add_momentum(&mut self, f: DVec3) {
+        self.inner.add_momentum(f)
+    }
+    fn grid_spacing(&self) -> f64 {
+        self.inner.grid_spacing()
+    }
+}
+
+/// The large-interval bound (fixed-point factor `1 − C_t/C`, stable for `C_t/C < 2`): at
+/// CI = 2000 τ_p with the resistance under-estimated 3× the velocity change alternates and
+/// doubles, and the coupler stops with `ResistanceBound` naming the sphere and the measured
+/// ratio 3; under-estimated 1.5× (factor −0.5) it converges to the terminal velocity and
+/// never trips the check.
+#[test]
+fn large_interval_bound_is_enforced() {
+    let u = DVec3::new(1e-3, 0.0, 0.0);
+    let g = DVec3::new(0.0, 0.0, -9.81e3);
+    let ci = 2000.0 * tau();
+    let run = |k: f64, intervals: usize| {
+        let fluid = Misjudged {
+            inner: StokesFluid::new(RHO_F, MU, u, ci),
+            k,
+        };
+        let parts = PointParticles::new(vec![sphere()], g, ci);
+        let mut c = Coupler::new(fluid, parts, large()).unwrap();
+        for _ in 0..intervals {
+            c.step()?;
+        }
+        Ok::<_, CouplingError>(c.spheres()[0].velocity)
+    };
+    match run(3.0, 40) {
+        Err(CouplingError::ResistanceBound {
+            sphere,
+            step,
+            ratio,
+            ..
+        }) => {
+            assert!(
+                sphere == 0 && (ratio - 3.0).abs() < 1e-6 && step <= 10,
+                "sphere {sphere} (reference 0), measured ratio {ratio} (reference 3, tolerance \
+                 1e-6), detected at step {step} (expected <= 10)"
+            );
+        }
+        other => panic!("C = C_true/3 must trip the large-interval bound, got {other:?}"),
+    }
+    let v = run(1.5, 40).expect("C = C_true/1.5 is inside the bound");
+    let (_, vinf) = closed_form(u, g, 1e3 * tau());
+    let err = (v - vinf).length() / vinf.length();
+    assert!(
+        err < 1e-9,
+        "C = C_true/1.5: terminal velocity reference {vinf}, measured {v}, rel err {err:e}, \
+         tolerance 1e-9"
+    );
+}
