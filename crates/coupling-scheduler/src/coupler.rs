@@ -662,6 +662,7 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
             });
         }
         self.loads.clear();
+        self.watch.resize(self.spheres.len(), BoundWatch::default());
         let mut held = DVec3::ZERO;
         for (((s, l), r), lub) in self
             .spheres
@@ -682,7 +683,6 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
                 torque: l.torque,
             };
             held += l.force * ci;
-            self.watch.resize(self.spheres.len(), BoundWatch::default());
             let w = &mut self.watch[self.loads.len()];
             let dv = s.velocity - w.velocity;
             w.ratio = if w.seen && dv.length_squared() > 0.0 && r.translational > 0.0 {
