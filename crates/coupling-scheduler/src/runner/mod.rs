@@ -33,6 +33,7 @@
 //! ```
 
 mod limits;
+pub mod observe;
 
 use std::time::Instant;
 
@@ -44,6 +45,8 @@ use dem_bonds::timestep::TimeStepReport;
 use glam::DVec3;
 use serde::Serialize;
 
+use crate::Coupler;
+use crate::adapters::{DemSide, FluidIbSide};
 use crate::error::CouplingError;
 use crate::scenario::{CentrelineSpec, DtSpec, Loaded, ScenarioError, fmt_num};
 
@@ -51,6 +54,7 @@ pub use limits::{
     Estimate, NOMINAL_CELL_STEPS_PER_SECOND, NOMINAL_SPHERE_STEPS_PER_SECOND, check_derived,
     check_steps, steps_f64,
 };
+pub use observe::{FrameClock, Observer, OnCoupled, OnSample, View};
 
 /// DEM steps between two looks at the stop request of [`Run::execute_until`] (the run is cut
 /// into pieces of at most this many steps; `advance(n)` is `n` single steps, so the physics is
@@ -302,6 +306,11 @@ pub struct RodSummary {
     pub centre_of_mass: [f64; 3],
     /// Centre-of-mass speed (m/s).
     pub speed: f64,
+    /// Centre-of-mass velocity (m/s).
+    pub velocity: [f64; 3],
+    /// Angle of the end-to-end vector (first to last sphere) to the x axis in the x–y plane
+    /// (rad, in (−π, π]; 0 for a single sphere).
+    pub orientation_xy: f64,
     /// End-to-end distance / contour length (1 = straight).
     pub end_to_end_ratio: f64,
     /// Largest discrete curvature θ_k / l_b over the interior spheres (1/m).
@@ -335,6 +344,13 @@ pub fn rod_summaries(sys: &DemSystem) -> Vec<RodSummary> {
                 .windows(2)
                 .map(|w| sp.position[w[1]].distance(sp.position[w[0]]))
                 .sum();
+            let orientation_xy = match (idx.first(), idx.last()) {
+                (Some(&a), Some(&b)) if idx.len() > 1 => {
+                    let d = sp.position[b] - sp.position[a];
+                    d.y.atan2(d.x)
+                }
+                _ => 0.0,
+            };
             let ee = match (idx.first(), idx.last()) {
                 (Some(&a), Some(&b)) if idx.len() > 1 => {
                     sp.position[b].distance(sp.position[a]) / contour
@@ -358,6 +374,8 @@ pub fn rod_summaries(sys: &DemSystem) -> Vec<RodSummary> {
                 rod: k,
                 centre_of_mass: com.to_array(),
                 speed: v.length(),
+                velocity: v.to_array(),
+                orientation_xy,
                 end_to_end_ratio: ee,
                 max_curvature: kmax,
                 lowest_point: low,
@@ -546,16 +564,46 @@ impl Run {
     pub fn execute_until(
         &mut self,
         stop: &dyn Fn() -> bool,
-        mut on_sample: impl FnMut(&Sample),
+        on_sample: impl FnMut(&Sample),
     ) -> Summary {
+        self.execute_observed(stop, &mut OnSample(on_sample))
+    }
+
+    /// [`Run::execute_until`] reporting to an [`Observer`]: samples, and the frames of
+    /// `output.frames` (the first at the current state, the last at the end of the run,
+    /// whatever its status). The run is cut into pieces at the frame steps, which changes no
+    /// step (`advance(n)` is `n` single steps).
+    pub fn execute_observed(&mut self, stop: &dyn Fn() -> bool, obs: &mut dyn Observer) -> Summary {
         let total_steps = self.total_steps();
-        let sys = &mut self.system;
-        let dt = sys.dt();
-        let samples = self.loaded.scenario.output.samples as u64;
+        let out = self.loaded.scenario.output;
+        let dt = self.system.dt();
+        let samples = out.samples as u64;
         let chunk = total_steps.div_ceil(samples).max(1);
+        let frame_steps = if out.frames == 0 {
+            u64::MAX
+        } else {
+            total_steps.div_ceil(out.frames as u64).max(1)
+        };
         let t0 = Instant::now();
         let mut status = ("completed".to_string(), None);
-        'run: while sys.step_count() < total_steps {
+        let mut framed = None;
+        let frame = |sys: &DemSystem, framed: &mut Option<u64>, obs: &mut dyn Observer| {
+            if out.frames == 0 || *framed == Some(sys.step_count()) {
+                return Ok(());
+            }
+            *framed = Some(sys.step_count());
+            obs.frame(&View {
+                time: sys.time(),
+                intervals: 0,
+                dem: sys,
+                fluid: None,
+            })
+        };
+        if let Err(e) = frame(&self.system, &mut framed, obs) {
+            status = output_failed(&e);
+        }
+        'run: while status.1.is_none() && self.system.step_count() < total_steps {
+            let sys = &mut self.system;
             let n = chunk.min(total_steps - sys.step_count());
             let mut result = None;
             let mut left = n;
@@ -564,7 +612,8 @@ impl Run {
                     status = interrupted(sys.step_count(), sys.time());
                     break 'run;
                 }
-                let piece = left.min(STOP_CHECK_STEPS);
+                let to_frame = frame_steps - sys.step_count() % frame_steps;
+                let piece = left.min(STOP_CHECK_STEPS).min(to_frame);
                 let r = sys.advance(piece);
                 let failed = r.is_err();
                 result = Some(r);
@@ -572,6 +621,12 @@ impl Run {
                     break;
                 }
                 left -= piece;
+                if sys.step_count() % frame_steps == 0 {
+                    if let Err(e) = frame(sys, &mut framed, obs) {
+                        status = output_failed(&e);
+                        break 'run;
+                    }
+                }
             }
             let Some(result) = result else { continue };
             match result {
@@ -580,7 +635,7 @@ impl Run {
                         .contacts
                         .map(|c| (c.pair_contacts, c.wall_contacts))
                         .unwrap_or((0, 0));
-                    on_sample(&Sample {
+                    obs.sample(&Sample {
                         time: sys.time(),
                         steps: sys.step_count(),
                         total_steps,
@@ -621,6 +676,11 @@ impl Run {
                 }
             }
         }
+        if let Err(e) = frame(&self.system, &mut framed, obs) {
+            if status.1.is_none() {
+                status = output_failed(&e);
+            }
+        }
         self.summary(status, t0.elapsed().as_secs_f64(), None)
     }
 
@@ -652,6 +712,25 @@ impl Run {
         summary.flag_non_finite();
         summary
     }
+}
+
+/// The observer's view of a coupler between intervals.
+fn coupled_view(c: &Coupler<FluidIbSide, DemSide>) -> View<'_> {
+    let dem = c.particles().system();
+    View {
+        time: dem.time(),
+        intervals: c.steps(),
+        dem,
+        fluid: Some(c.fluid().solver()),
+    }
+}
+
+/// The status and diagnosis of a run whose output failed (a full disk, a closed file).
+fn output_failed(e: &str) -> (String, Option<String>) {
+    (
+        "output-failed".to_string(),
+        Some(format!("writing the run's output failed: {e}")),
+    )
 }
 
 /// The status and diagnosis of a run stopped on request.
@@ -756,7 +835,18 @@ impl Run {
         &mut self,
         stop: &dyn Fn() -> bool,
         on_start: impl FnOnce(&crate::schedule::TimeStepTable),
-        mut on_sample: impl FnMut(&CoupledSample),
+        on_sample: impl FnMut(&CoupledSample),
+    ) -> Result<Summary, ScenarioError> {
+        self.execute_coupled_observed(stop, &mut OnCoupled(Some(on_start), on_sample))
+    }
+
+    /// [`Run::execute_coupled_until`] reporting to an [`Observer`]: the start-up table, a
+    /// sample after every interval, and the frames of `output.frames` (at the start, after the
+    /// first interval reaching each frame time, and at the end whatever the status).
+    pub fn execute_coupled_observed(
+        &mut self,
+        stop: &dyn Fn() -> bool,
+        obs: &mut dyn Observer,
     ) -> Result<Summary, ScenarioError> {
         let flow = self.loaded.scenario.flow.ok_or_else(|| {
             self.loaded.invalid(
@@ -770,27 +860,54 @@ impl Run {
             .build(self.system.clone(), &walls)
             .map_err(|e| locate_coupling_error(&self.loaded, e))?;
         let startup_table = c.table().to_string();
-        on_start(c.table());
+        obs.start(c.table());
         let end = self.loaded.scenario.time.end;
+        let mut clock = FrameClock::new(end, self.loaded.scenario.output.frames);
+        let mut output_error = None;
+        let mut framed = None;
+        if clock.due(c.time()) {
+            framed = Some(c.steps());
+            if let Err(e) = obs.frame(&coupled_view(&c)) {
+                output_error = Some(e);
+            }
+        }
         let t0 = Instant::now();
         let mut status = ("completed".to_string(), None);
-        let r = c.run_until(end, |c, r| {
-            let s = c.spheres();
-            let com = s.iter().map(|s| s.position).sum::<DVec3>() / s.len().max(1) as f64;
-            on_sample(&CoupledSample {
-                time: r.time,
-                end,
-                intervals: r.step,
-                interval: r.interval,
-                substeps: r.substeps,
-                centre_of_mass: com,
-                max_speed: s.iter().map(|s| s.velocity.length()).fold(0.0, f64::max),
-            });
-            !stop()
-        });
+        let r = if output_error.is_some() {
+            Ok(())
+        } else {
+            c.run_until(end, |c, r| {
+                let s = c.spheres();
+                let com = s.iter().map(|s| s.position).sum::<DVec3>() / s.len().max(1) as f64;
+                obs.coupled_sample(&CoupledSample {
+                    time: r.time,
+                    end,
+                    intervals: r.step,
+                    interval: r.interval,
+                    substeps: r.substeps,
+                    centre_of_mass: com,
+                    max_speed: s.iter().map(|s| s.velocity.length()).fold(0.0, f64::max),
+                });
+                if clock.due(c.time()) {
+                    framed = Some(c.steps());
+                    if let Err(e) = obs.frame(&coupled_view(c)) {
+                        output_error = Some(e);
+                        return false;
+                    }
+                }
+                !stop()
+            })
+        };
+        if !clock.off() && framed != Some(c.steps()) && output_error.is_none() {
+            if let Err(e) = obs.frame(&coupled_view(&c)) {
+                output_error = Some(e);
+            }
+        }
         let stopped = r.is_ok() && c.time() < end * (1.0 - 1e-12);
         if let Err(e) = r {
             status = ("unstable".to_string(), Some(e.to_string()));
+        } else if let Some(e) = &output_error {
+            status = output_failed(e);
         }
         let wall = t0.elapsed().as_secs_f64();
         let totals = *c.totals();
@@ -804,7 +921,7 @@ impl Run {
         let flow_rate = solver.flow_rate(0, mid.x).unwrap_or(f64::NAN);
         self.system = parts.system().clone();
         let sys = &self.system;
-        if stopped {
+        if stopped && output_error.is_none() {
             status = interrupted(sys.step_count(), sys.time());
         }
         let sp = sys.spheres();

@@ -20,6 +20,9 @@ pub const BYTES_PER_CELL: f64 = 4096.0;
 /// Most progress samples (`output.samples`).
 pub const MAX_SAMPLES: usize = 1_000_000;
 
+/// Most recorded frames (`output.frames`).
+pub const MAX_FRAMES: usize = 1_000_000;
+
 /// A number for a message: plain for ordinary magnitudes, exponent form (`1e308`, `5e-324`)
 /// for very large or very small ones.
 pub fn fmt_num(x: f64) -> String {
@@ -197,6 +200,35 @@ fn check_counts(l: &Loaded) -> Result<(), ScenarioError> {
             s.output.samples,
             format!("must be in 1..={MAX_SAMPLES}"),
         ));
+    }
+    if s.output.frames > MAX_FRAMES {
+        return Err(l.invalid(
+            "output.frames",
+            s.output.frames,
+            format!("must be at most {MAX_FRAMES}"),
+        ));
+    }
+    if s.output.slice_axis > 2 {
+        return Err(l.invalid(
+            "output.slice_axis",
+            s.output.slice_axis,
+            "must be 0 (x), 1 (y) or 2 (z)",
+        ));
+    }
+    if let Some(at) = s.output.slice_at {
+        let a = s.output.slice_axis;
+        let (lo, hi) = (s.domain.min[a], s.domain.max[a]);
+        if !(at.is_finite() && at >= lo && at <= hi) {
+            return Err(l.invalid(
+                "output.slice_at",
+                fmt_num(at),
+                format!(
+                    "must lie inside the domain along axis {a}: [{}, {}] m",
+                    fmt_num(lo),
+                    fmt_num(hi)
+                ),
+            ));
+        }
     }
     let est = memory_estimate(s);
     if est.bytes > s.max_memory {

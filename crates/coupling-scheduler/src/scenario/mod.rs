@@ -249,17 +249,37 @@ impl Default for NeighbourSpec {
     }
 }
 
-/// Console and summary output.
+/// Console, summary and run-file output (DESIGN §5).
 #[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct OutputSpec {
     /// Number of progress samples over the run (summary table rows).
     pub samples: usize,
+    /// Frames recorded over the run (spheres, bonds, the fluid slice, per-rod scalars), evenly
+    /// spaced in simulated time, plus the initial and the final state; 0: none.
+    pub frames: usize,
+    /// Write the run file (`run.mcap`, Foxglove schemas).
+    pub mcap: bool,
+    /// DEM steps between checkpoints (exact-restart files); 0: a checkpoint at the end only.
+    /// A coupled run writes its checkpoint at the end of the first coupling interval reaching
+    /// each multiple.
+    pub checkpoint_every: u64,
+    /// Axis normal to the recorded fluid slice: 0 = x, 1 = y, 2 = z.
+    pub slice_axis: usize,
+    /// Position of the fluid slice along `slice_axis` (m); absent: the domain's mid-plane.
+    pub slice_at: Option<f64>,
 }
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        Self { samples: 10 }
+        Self {
+            samples: 10,
+            frames: 100,
+            mcap: true,
+            checkpoint_every: 0,
+            slice_axis: 2,
+            slice_at: None,
+        }
     }
 }
 
