@@ -79,7 +79,7 @@ fn dem_only_frames_fall_on_the_schedule_and_change_no_step() {
 fn coupled_frames_follow_the_intervals_and_end_on_the_final_state() {
     let text = DEFAULT_SCENARIO
         .replacen("end: 0.012", "end: 4.0e-4", 1)
-        .replacen("output: (samples: 10)", "output: (frames: 4)", 1);
+        .replacen("frames: 100,", "frames: 4,", 1);
     let mut run = Run::new(scenario::parse("short.ron", &text).expect("parses")).expect("builds");
     let mut f = Frames::default();
     let s = run

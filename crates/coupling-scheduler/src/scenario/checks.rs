@@ -15,8 +15,10 @@ pub const MAX_DESCRIPTION_CHARS: usize = 4096;
 pub const BYTES_PER_SPHERE: f64 = 2048.0;
 /// Estimated bytes per bond (parameters, state, loads, incidence).
 pub const BYTES_PER_BOND: f64 = 512.0;
-/// Estimated bytes per fluid cell (fields, BDF2 history, operators, multigrid, direct factor).
-pub const BYTES_PER_CELL: f64 = 4096.0;
+/// Estimated bytes per fluid cell (fields, BDF2 history, operators, multigrid, direct factor):
+/// the peak resident memory of the default pore run was 970 B per cell at 128 000 cells and
+/// 880 B at 432 000 (d_p/h = 6 and 9, whole process), so 1024 B bounds it from above.
+pub const BYTES_PER_CELL: f64 = 1024.0;
 /// Most progress samples (`output.samples`).
 pub const MAX_SAMPLES: usize = 1_000_000;
 
