@@ -4,5 +4,7 @@
 //! This crate has no physics: it stores what the solvers hand it, in SI units and `f64`.
 
 pub mod model;
+pub mod render;
+pub mod vtk;
 
 pub use model::{Event, FluidSlice, RodRecord, RodScalars, RunMetadata, SphereFrame, StaticScene};
