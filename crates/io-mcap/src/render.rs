@@ -16,7 +16,7 @@
 //! 4. spheres: discs of the sphere radius coloured by rod ([`rod_colour`]) with an
 //!    [`OUTLINE`] rim, drawn in increasing order along the view normal (nearer on top);
 //! 5. a legend strip under the picture: the colour bar with its minimum and maximum speed (m/s)
-//!    and a scale bar with its length in µm, in a 3 × 5 pixel digit font scaled up.
+//!    and a scale bar with its length in µm, in a built-in 5-pixel-high digit font scaled up.
 //!
 //! The file is 8-bit RGB, non-interlaced, written with the `png` crate. The numbers of the
 //! legend are also returned in the [`RenderReport`].
@@ -286,20 +286,20 @@ impl Canvas {
         }
     }
 
-    /// Text in the built-in 3 × 5 font, top-left at `(x, y)`, each font pixel `s × s`; returns
+    /// Text in the built-in 5-row font, top-left at `(x, y)`, each font pixel `s × s`; returns
     /// the width drawn.
     fn text(&mut self, x: i64, y: i64, s: i64, text: &str, c: [u8; 3]) -> i64 {
         let mut cx = x;
         for ch in text.chars() {
-            let rows = glyph(ch);
+            let (width, rows) = glyph(ch);
             for (r, bits) in rows.iter().enumerate() {
-                for col in 0..3 {
-                    if bits & (0b100 >> col) != 0 {
+                for col in 0..width {
+                    if bits & (1 << (width - 1 - col)) != 0 {
                         self.fill_rect(cx + col * s, y + r as i64 * s, s, s, c);
                     }
                 }
             }
-            cx += 4 * s;
+            cx += (width + 1) * s;
         }
         cx - x
     }
@@ -307,13 +307,16 @@ impl Canvas {
 
 /// Width of `text` in the built-in font at scale `s` (pixels).
 fn text_width(text: &str, s: i64) -> i64 {
-    4 * s * text.chars().count() as i64
+    text.chars().map(|c| (glyph(c).0 + 1) * s).sum()
 }
 
-/// The 3 × 5 bitmap of a character (rows top to bottom, bit 2 = left column); unknown
-/// characters are blank.
-fn glyph(c: char) -> [u8; 5] {
-    match c {
+/// The bitmap of a character: its width in font pixels (3, or 5 for `m`) and its 5 rows top to
+/// bottom (the highest of the `width` low bits = left column); unknown characters are blank.
+fn glyph(c: char) -> (i64, [u8; 5]) {
+    if c == 'm' {
+        return (5, [0b00000, 0b11110, 0b10101, 0b10101, 0b10101]);
+    }
+    let rows = match c {
         '0' => [0b111, 0b101, 0b101, 0b101, 0b111],
         '1' => [0b010, 0b110, 0b010, 0b010, 0b111],
         '2' => [0b111, 0b001, 0b111, 0b100, 0b111],
@@ -327,12 +330,12 @@ fn glyph(c: char) -> [u8; 5] {
         '.' => [0b000, 0b000, 0b000, 0b000, 0b010],
         '-' => [0b000, 0b000, 0b111, 0b000, 0b000],
         'E' => [0b111, 0b100, 0b111, 0b100, 0b111],
-        'm' => [0b000, 0b110, 0b111, 0b101, 0b101],
         'u' => [0b000, 0b000, 0b101, 0b101, 0b111],
         's' => [0b000, 0b111, 0b110, 0b011, 0b111],
         '/' => [0b001, 0b001, 0b010, 0b100, 0b100],
         _ => [0; 5],
-    }
+    };
+    (3, rows)
 }
 
 /// A speed label: three significant digits, `1.23E-3` style.
