@@ -1,0 +1,547 @@
+//! [`RunReader`]: reads a run file back, closed or cut short by a killed run.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use foxglove::Decode;
+use foxglove::messages::{Grid, PackedElementField, PointCloud, packed_element_field::NumericType};
+use glam::{DQuat, DVec3};
+use mcap::records::Record;
+use serde::Deserialize;
+use serde::de::DeserializeOwned;
+
+use crate::error::OutputError;
+use crate::format::{
+    FLUID_FIELDS, FORMAT_VERSION, FrameInfo, METADATA_NAME, SPHERE_FIELDS, SliceInfo, TOPIC_EVENTS,
+    TOPIC_FLUID, TOPIC_FLUID_INFO, TOPIC_FRAMES, TOPIC_RODS, TOPIC_SPHERES,
+};
+use crate::model::{
+    Event, FluidSlice, RodRecord, RodScalars, RunMetadata, SphereFrame, StaticScene,
+};
+
+/// One channel of a run file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChannelInfo {
+    /// Topic (`/scene`, `/spheres`, …).
+    pub topic: String,
+    /// Schema name (`foxglove.SceneUpdate`, `rodflow.RodScalars`, …).
+    pub schema_name: String,
+    /// Schema encoding (`protobuf` or `jsonschema`).
+    pub schema_encoding: String,
+    /// Message encoding (`protobuf` or `json`).
+    pub message_encoding: String,
+    /// Messages read on this channel.
+    pub message_count: u64,
+}
+
+/// A run file read into memory: metadata, static scene, frames, slices, scalars and events.
+#[derive(Debug, Clone)]
+pub struct RunReader {
+    path: PathBuf,
+    metadata: RunMetadata,
+    length_scale: f64,
+    time_scale: f64,
+    format_version: String,
+    scene: StaticScene,
+    frames: Vec<SphereFrame>,
+    fluid: Vec<FluidSlice>,
+    rods: Vec<RodScalars>,
+    events: Vec<Event>,
+    channels: Vec<ChannelInfo>,
+    truncated: bool,
+}
+
+/// A record found inside a chunk, kept until the whole chunk has decoded.
+enum Item {
+    Schema(u16, String, String),
+    Channel(u16, u16, String, String),
+    Message(u16, Vec<u8>),
+}
+
+impl RunReader {
+    /// Reads the file at `path`. A file that ends early (a killed run) is read linearly up to
+    /// its last complete chunk and flagged [`RunReader::truncated`].
+    pub fn open(path: impl AsRef<Path>) -> Result<RunReader, OutputError> {
+        let path = path.as_ref();
+        let bytes = std::fs::read(path).map_err(|source| OutputError::Io {
+            path: path.to_path_buf(),
+            action: "reading",
+            source,
+        })?;
+        let mut lin =
+            mcap::read::LinearReader::new(&bytes).map_err(|e| OutputError::mcap(path, e))?;
+
+        let mut meta: Option<BTreeMap<String, String>> = None;
+        let mut schemas: HashMap<u16, (String, String)> = HashMap::new();
+        // channel id -> (schema id, topic, message encoding)
+        let mut channels: BTreeMap<u16, (u16, String, String)> = BTreeMap::new();
+        let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
+        let mut messages: Vec<(u16, Vec<u8>)> = Vec::new();
+        let mut saw_footer = false;
+        let mut failed = false;
+
+        for record in lin.by_ref() {
+            let record = match record {
+                Ok(r) => r,
+                Err(_) => {
+                    failed = true;
+                    break;
+                }
+            };
+            let items = match record {
+                Record::Metadata(m) if m.name == METADATA_NAME => {
+                    meta.get_or_insert(m.metadata);
+                    continue;
+                }
+                Record::Footer(_) => {
+                    saw_footer = true;
+                    continue;
+                }
+                Record::Chunk { header, data } => match chunk_items(header, &data) {
+                    Ok(items) => items,
+                    Err(()) => {
+                        failed = true;
+                        break;
+                    }
+                },
+                other => match item_of(other) {
+                    Some(item) => vec![item],
+                    None => continue,
+                },
+            };
+            for item in items {
+                match item {
+                    Item::Schema(id, name, enc) => {
+                        schemas.insert(id, (name, enc));
+                    }
+                    Item::Channel(id, sid, topic, enc) => {
+                        channels.insert(id, (sid, topic, enc));
+                    }
+                    Item::Message(cid, data) => {
+                        *counts.entry(cid).or_insert(0) += 1;
+                        messages.push((cid, data));
+                    }
+                }
+            }
+        }
+        let truncated = failed || !saw_footer;
+
+        let meta = meta.ok_or_else(|| {
+            OutputError::format(path, format!("no `{METADATA_NAME}` metadata record"))
+        })?;
+        let (metadata, length_scale, time_scale, format_version, scene) = parse_meta(path, meta)?;
+
+        let topic_of: HashMap<u16, &str> = channels
+            .iter()
+            .map(|(id, (_, topic, _))| (*id, topic.as_str()))
+            .collect();
+        let mut clouds: Vec<PointCloud> = Vec::new();
+        let mut infos: Vec<FrameInfo> = Vec::new();
+        let mut grids: Vec<Grid> = Vec::new();
+        let mut slice_infos: Vec<SliceInfo> = Vec::new();
+        let mut rods = Vec::new();
+        let mut events = Vec::new();
+        for (cid, data) in &messages {
+            let Some(topic) = topic_of.get(cid) else {
+                return Err(OutputError::format(
+                    path,
+                    format!("a message on channel {cid}, which has no channel record"),
+                ));
+            };
+            let bad = |e: &dyn std::fmt::Display| {
+                OutputError::format(path, format!("a {topic} message does not decode: {e}"))
+            };
+            match *topic {
+                TOPIC_SPHERES => clouds.push(PointCloud::decode(&data[..]).map_err(|e| bad(&e))?),
+                TOPIC_FRAMES => infos.push(json(data).map_err(|e| bad(&e))?),
+                TOPIC_FLUID => grids.push(Grid::decode(&data[..]).map_err(|e| bad(&e))?),
+                TOPIC_FLUID_INFO => slice_infos.push(json(data).map_err(|e| bad(&e))?),
+                TOPIC_RODS => rods.push(rods_json(data).map_err(|e| bad(&e))?),
+                TOPIC_EVENTS => events.push(event_json(data).map_err(|e| bad(&e))?),
+                _ => {}
+            }
+        }
+
+        let mut frames = Vec::with_capacity(infos.len());
+        for (k, (cloud, info)) in clouds.iter().zip(&infos).enumerate() {
+            if info.index != k as u64 {
+                return Err(OutputError::format(
+                    path,
+                    format!("/frames record {k} has index {}", info.index),
+                ));
+            }
+            frames
+                .push(sphere_frame(cloud, info).map_err(|r| {
+                    OutputError::format(path, format!("/spheres message {k}: {r}"))
+                })?);
+        }
+        let mut fluid = Vec::with_capacity(slice_infos.len());
+        for (k, (grid, info)) in grids.iter().zip(&slice_infos).enumerate() {
+            if info.index != k as u64 {
+                return Err(OutputError::format(
+                    path,
+                    format!("/fluid/slice_info record {k} has index {}", info.index),
+                ));
+            }
+            fluid.push(fluid_slice(grid, info).map_err(|r| {
+                OutputError::format(path, format!("/fluid/slice message {k}: {r}"))
+            })?);
+        }
+        let unpaired = clouds.len() != infos.len() || grids.len() != slice_infos.len();
+        if unpaired && !truncated {
+            return Err(OutputError::format(
+                path,
+                format!(
+                    "{} /spheres vs {} /frames and {} /fluid/slice vs {} /fluid/slice_info messages",
+                    clouds.len(),
+                    infos.len(),
+                    grids.len(),
+                    slice_infos.len()
+                ),
+            ));
+        }
+
+        let channels = channels
+            .iter()
+            .map(|(id, (sid, topic, enc))| {
+                let (schema_name, schema_encoding) = schemas.get(sid).cloned().unwrap_or_default();
+                ChannelInfo {
+                    topic: topic.clone(),
+                    schema_name,
+                    schema_encoding,
+                    message_encoding: enc.clone(),
+                    message_count: counts.get(id).copied().unwrap_or(0),
+                }
+            })
+            .collect();
+
+        Ok(RunReader {
+            path: path.to_path_buf(),
+            metadata,
+            length_scale,
+            time_scale,
+            format_version,
+            scene,
+            frames,
+            fluid,
+            rods,
+            events,
+            channels,
+            truncated,
+        })
+    }
+
+    /// The file read.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The run metadata as written.
+    pub fn metadata(&self) -> &RunMetadata {
+        &self.metadata
+    }
+
+    /// Display length scale of the 3D channels (display units = metres × this).
+    pub fn length_scale(&self) -> f64 {
+        self.length_scale
+    }
+
+    /// Playback time scale (log time in ns = simulated seconds × 1e9 × this).
+    pub fn time_scale(&self) -> f64 {
+        self.time_scale
+    }
+
+    /// The file layout version written (see [`crate::format::FORMAT_VERSION`]).
+    pub fn format_version(&self) -> &str {
+        &self.format_version
+    }
+
+    /// The static scene as written.
+    pub fn scene(&self) -> &StaticScene {
+        &self.scene
+    }
+
+    /// Every complete sphere frame, in order.
+    pub fn frames(&self) -> &[SphereFrame] {
+        &self.frames
+    }
+
+    /// Every complete fluid slice, in order.
+    pub fn fluid_slices(&self) -> &[FluidSlice] {
+        &self.fluid
+    }
+
+    /// Every per-rod scalar record, in order.
+    pub fn rods(&self) -> &[RodScalars] {
+        &self.rods
+    }
+
+    /// Every event, in order.
+    pub fn events(&self) -> &[Event] {
+        &self.events
+    }
+
+    /// The file's channels, by channel id, with the number of messages read on each.
+    pub fn channels(&self) -> &[ChannelInfo] {
+        &self.channels
+    }
+
+    /// True if the file ended before its footer (a killed run, a partial copy): what was read
+    /// is every complete chunk.
+    pub fn truncated(&self) -> bool {
+        self.truncated
+    }
+}
+
+/// The schema, channel or message of a record outside a chunk; `None` for any other record.
+fn item_of(record: Record<'_>) -> Option<Item> {
+    match record {
+        Record::Schema { header, .. } => {
+            Some(Item::Schema(header.id, header.name, header.encoding))
+        }
+        Record::Channel(c) => Some(Item::Channel(
+            c.id,
+            c.schema_id,
+            c.topic,
+            c.message_encoding,
+        )),
+        Record::Message { header, data } => {
+            Some(Item::Message(header.channel_id, data.into_owned()))
+        }
+        _ => None,
+    }
+}
+
+/// Every record of a complete chunk, or `Err` if any of it fails to decode.
+fn chunk_items(header: mcap::records::ChunkHeader, data: &[u8]) -> Result<Vec<Item>, ()> {
+    let reader = mcap::read::ChunkReader::new(header, data).map_err(|_| ())?;
+    let mut items = Vec::new();
+    for record in reader {
+        if let Some(item) = item_of(record.map_err(|_| ())?) {
+            items.push(item);
+        }
+    }
+    Ok(items)
+}
+
+/// The run metadata, scales, format version and static scene of the metadata record.
+fn parse_meta(
+    path: &Path,
+    mut md: BTreeMap<String, String>,
+) -> Result<(RunMetadata, f64, f64, String, StaticScene), OutputError> {
+    let mut take = |key: &str| {
+        md.remove(key)
+            .ok_or_else(|| OutputError::format(path, format!("the metadata record has no `{key}`")))
+    };
+    let scenario_name = take("scenario_name")?;
+    let scenario_file = take("scenario_file")?;
+    let scenario_text = take("scenario_text")?;
+    let code_version = take("code_version")?;
+    let timestep_table = take("timestep_table")?;
+    let length_scale = take("length_scale")?;
+    let time_scale = take("time_scale")?;
+    let format_version = take("format_version")?;
+    let scene = take("static_scene")?;
+    if format_version != FORMAT_VERSION {
+        return Err(OutputError::format(
+            path,
+            format!("format version {format_version}, this reader reads {FORMAT_VERSION}"),
+        ));
+    }
+    let num = |key: &str, s: &str| {
+        s.parse::<f64>()
+            .map_err(|e| OutputError::format(path, format!("`{key}` = `{s}`: {e}")))
+    };
+    let length_scale = num("length_scale", &length_scale)?;
+    let time_scale = num("time_scale", &time_scale)?;
+    let scene: StaticScene = serde_json::from_str(&scene)
+        .map_err(|e| OutputError::format(path, format!("`static_scene`: {e}")))?;
+    let metadata = RunMetadata {
+        scenario_name,
+        scenario_file,
+        scenario_text,
+        code_version,
+        timestep_table,
+        extra: md,
+    };
+    Ok((metadata, length_scale, time_scale, format_version, scene))
+}
+
+fn json<T: DeserializeOwned>(data: &[u8]) -> Result<T, serde_json::Error> {
+    serde_json::from_slice(data)
+}
+
+/// A JSON number that was written as `null` because it was not finite (JSON has no NaN).
+fn num(x: Option<f64>) -> f64 {
+    x.unwrap_or(f64::NAN)
+}
+
+/// [`RodRecord`] with non-finite numbers read back as NaN.
+#[derive(Deserialize)]
+struct LenientRod {
+    rod: u32,
+    centre_of_mass: [Option<f64>; 3],
+    velocity: [Option<f64>; 3],
+    end_to_end_ratio: Option<f64>,
+    max_curvature: Option<f64>,
+    orientation: Option<f64>,
+}
+
+/// [`RodScalars`] with non-finite numbers read back as NaN.
+#[derive(Deserialize)]
+struct LenientRods {
+    time: Option<f64>,
+    step: u64,
+    rods: Vec<LenientRod>,
+    run: BTreeMap<String, Option<f64>>,
+}
+
+/// [`Event`] with a non-finite time read back as NaN.
+#[derive(Deserialize)]
+struct LenientEvent {
+    time: Option<f64>,
+    step: u64,
+    kind: String,
+    rod: Option<u32>,
+    detail: String,
+}
+
+fn rods_json(data: &[u8]) -> Result<RodScalars, serde_json::Error> {
+    if let Ok(r) = json::<RodScalars>(data) {
+        return Ok(r);
+    }
+    let l: LenientRods = json(data)?;
+    Ok(RodScalars {
+        time: num(l.time),
+        step: l.step,
+        rods: l
+            .rods
+            .into_iter()
+            .map(|r| RodRecord {
+                rod: r.rod,
+                centre_of_mass: r.centre_of_mass.map(num),
+                velocity: r.velocity.map(num),
+                end_to_end_ratio: num(r.end_to_end_ratio),
+                max_curvature: num(r.max_curvature),
+                orientation: num(r.orientation),
+            })
+            .collect(),
+        run: l.run.into_iter().map(|(k, v)| (k, num(v))).collect(),
+    })
+}
+
+fn event_json(data: &[u8]) -> Result<Event, serde_json::Error> {
+    if let Ok(e) = json::<Event>(data) {
+        return Ok(e);
+    }
+    let l: LenientEvent = json(data)?;
+    Ok(Event {
+        time: num(l.time),
+        step: l.step,
+        kind: l.kind,
+        rod: l.rod,
+        detail: l.detail,
+    })
+}
+
+/// The byte offsets of `names` among packed `FLOAT64` fields.
+fn offsets(fields: &[PackedElementField], names: &[&str]) -> Result<Vec<usize>, String> {
+    names
+        .iter()
+        .map(|name| {
+            let f = fields
+                .iter()
+                .find(|f| f.name == *name)
+                .ok_or_else(|| format!("no field `{name}`"))?;
+            if f.r#type != NumericType::Float64 as i32 {
+                return Err(format!("field `{name}` is not FLOAT64"));
+            }
+            Ok(f.offset as usize)
+        })
+        .collect()
+}
+
+/// The little-endian `f64` at `at` of `data`.
+fn f64_at(data: &[u8], at: usize) -> f64 {
+    let mut b = [0u8; 8];
+    b.copy_from_slice(&data[at..at + 8]);
+    f64::from_le_bytes(b)
+}
+
+fn sphere_frame(cloud: &PointCloud, info: &FrameInfo) -> Result<SphereFrame, String> {
+    let off = offsets(&cloud.fields, &SPHERE_FIELDS)?;
+    let stride = cloud.point_stride as usize;
+    let n = info.sphere_count as usize;
+    if off.iter().any(|o| o + 8 > stride) {
+        return Err(format!("a field lies beyond the point stride {stride}"));
+    }
+    if stride.checked_mul(n) != Some(cloud.data.len()) {
+        return Err(format!(
+            "{} bytes of data for {n} points of {stride} bytes",
+            cloud.data.len()
+        ));
+    }
+    let mut f = SphereFrame {
+        time: info.time,
+        step: info.step,
+        bonds: info.bonds.clone(),
+        ..Default::default()
+    };
+    let data = &cloud.data[..];
+    // Field k of point i (SPHERE_FIELDS order).
+    let v = |i: usize, k: usize| f64_at(data, i * stride + off[k]);
+    for i in 0..n {
+        f.position.push(DVec3::new(v(i, 3), v(i, 4), v(i, 5)));
+        f.radius.push(v(i, 6));
+        f.velocity.push(DVec3::new(v(i, 7), v(i, 8), v(i, 9)));
+        f.omega.push(DVec3::new(v(i, 10), v(i, 11), v(i, 12)));
+        f.orientation
+            .push(DQuat::from_xyzw(v(i, 13), v(i, 14), v(i, 15), v(i, 16)));
+        f.id.push(v(i, 17) as u64);
+        f.rod.push(v(i, 18) as u32);
+    }
+    Ok(f)
+}
+
+fn fluid_slice(grid: &Grid, info: &SliceInfo) -> Result<FluidSlice, String> {
+    let off = offsets(&grid.fields, &FLUID_FIELDS)?;
+    let [nx, ny] = info.dims;
+    let (cell, row) = (grid.cell_stride as usize, grid.row_stride as usize);
+    if grid.column_count as usize != nx {
+        return Err(format!(
+            "{} columns, the slice info says {nx}",
+            grid.column_count
+        ));
+    }
+    if off.iter().any(|o| o + 8 > cell) || cell.checked_mul(nx).is_none_or(|r| r > row) {
+        return Err(format!(
+            "cell stride {cell} and row stride {row} do not fit the fields"
+        ));
+    }
+    if row.checked_mul(ny) != Some(grid.data.len()) {
+        return Err(format!(
+            "{} bytes of data for {ny} rows of {row} bytes",
+            grid.data.len()
+        ));
+    }
+    let data = &grid.data[..];
+    let mut s = FluidSlice {
+        time: info.time,
+        step: info.step,
+        normal_axis: info.normal_axis,
+        origin: DVec3::from_array(info.origin),
+        cell_size: info.cell_size,
+        dims: info.dims,
+        ..Default::default()
+    };
+    for j in 0..ny {
+        for i in 0..nx {
+            let at = j * row + i * cell;
+            let v = |k: usize| f64_at(data, at + off[k]);
+            s.speed.push(v(0));
+            s.pressure.push(v(1));
+            s.velocity.push(DVec3::new(v(2), v(3), v(4)));
+        }
+    }
+    Ok(s)
+}
