@@ -78,13 +78,13 @@ impl RunReader {
         let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
         let mut messages: Vec<(u16, Vec<u8>)> = Vec::new();
         let mut saw_footer = false;
-        let mut failed = false;
+        let mut failed: Option<String> = None;
 
         for record in lin.by_ref() {
             let record = match record {
                 Ok(r) => r,
-                Err(_) => {
-                    failed = true;
+                Err(e) => {
+                    failed = Some(e.to_string());
                     break;
                 }
             };
@@ -100,7 +100,7 @@ impl RunReader {
                 Record::Chunk { header, data } => match chunk_items(header, &data) {
                     Ok(items) => items,
                     Err(()) => {
-                        failed = true;
+                        failed = Some("a chunk that does not decode".to_string());
                         break;
                     }
                 },
@@ -124,10 +124,13 @@ impl RunReader {
                 }
             }
         }
-        let truncated = failed || !saw_footer;
+        let truncated = failed.is_some() || !saw_footer;
 
         let meta = meta.ok_or_else(|| {
-            OutputError::format(path, format!("no `{METADATA_NAME}` metadata record"))
+            let stop = failed
+                .as_deref()
+                .map_or(String::new(), |e| format!(" (reading stopped at: {e})"));
+            OutputError::format(path, format!("no `{METADATA_NAME}` metadata record{stop}"))
         })?;
         let (metadata, length_scale, time_scale, format_version, scene) = parse_meta(path, meta)?;
 
