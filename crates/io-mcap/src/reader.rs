@@ -1,6 +1,6 @@
 //! [`RunReader`]: reads a run file back, closed or cut short by a killed run.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::path::{Path, PathBuf};
 
 use foxglove::Decode;
@@ -76,7 +76,7 @@ impl RunReader {
         // channel id -> (schema id, topic, message encoding)
         let mut channels: BTreeMap<u16, (u16, String, String)> = BTreeMap::new();
         let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
-        let mut messages: Vec<(u16, Vec<u8>)> = Vec::new();
+        let mut data = Collector::default();
         let mut saw_footer = false;
         let mut failed: Option<String> = None;
 
@@ -117,9 +117,16 @@ impl RunReader {
                     Item::Channel(id, sid, topic, enc) => {
                         channels.insert(id, (sid, topic, enc));
                     }
-                    Item::Message(cid, data) => {
+                    Item::Message(cid, bytes) => {
                         *counts.entry(cid).or_insert(0) += 1;
-                        messages.push((cid, data));
+                        let Some((_, topic, _)) = channels.get(&cid) else {
+                            return Err(OutputError::format(
+                                path,
+                                format!("a message on channel {cid}, which has no channel record"),
+                            ));
+                        };
+                        data.message(topic, &bytes)
+                            .map_err(|e| OutputError::format(path, e))?;
                     }
                 }
             }
@@ -134,72 +141,19 @@ impl RunReader {
         })?;
         let (metadata, length_scale, time_scale, format_version, scene) = parse_meta(path, meta)?;
 
-        let topic_of: HashMap<u16, &str> = channels
-            .iter()
-            .map(|(id, (_, topic, _))| (*id, topic.as_str()))
-            .collect();
-        let mut clouds: Vec<PointCloud> = Vec::new();
-        let mut infos: Vec<FrameInfo> = Vec::new();
-        let mut grids: Vec<Grid> = Vec::new();
-        let mut slice_infos: Vec<SliceInfo> = Vec::new();
-        let mut rods = Vec::new();
-        let mut events = Vec::new();
-        for (cid, data) in &messages {
-            let Some(topic) = topic_of.get(cid) else {
-                return Err(OutputError::format(
-                    path,
-                    format!("a message on channel {cid}, which has no channel record"),
-                ));
-            };
-            let bad = |e: &dyn std::fmt::Display| {
-                OutputError::format(path, format!("a {topic} message does not decode: {e}"))
-            };
-            match *topic {
-                TOPIC_SPHERES => clouds.push(PointCloud::decode(&data[..]).map_err(|e| bad(&e))?),
-                TOPIC_FRAMES => infos.push(json(data).map_err(|e| bad(&e))?),
-                TOPIC_FLUID => grids.push(Grid::decode(&data[..]).map_err(|e| bad(&e))?),
-                TOPIC_FLUID_INFO => slice_infos.push(json(data).map_err(|e| bad(&e))?),
-                TOPIC_RODS => rods.push(rods_json(data).map_err(|e| bad(&e))?),
-                TOPIC_EVENTS => events.push(event_json(data).map_err(|e| bad(&e))?),
-                _ => {}
-            }
-        }
-
-        let mut frames = Vec::with_capacity(infos.len());
-        for (k, (cloud, info)) in clouds.iter().zip(&infos).enumerate() {
-            if info.index != k as u64 {
-                return Err(OutputError::format(
-                    path,
-                    format!("/frames record {k} has index {}", info.index),
-                ));
-            }
-            frames
-                .push(sphere_frame(cloud, info).map_err(|r| {
-                    OutputError::format(path, format!("/spheres message {k}: {r}"))
-                })?);
-        }
-        let mut fluid = Vec::with_capacity(slice_infos.len());
-        for (k, (grid, info)) in grids.iter().zip(&slice_infos).enumerate() {
-            if info.index != k as u64 {
-                return Err(OutputError::format(
-                    path,
-                    format!("/fluid/slice_info record {k} has index {}", info.index),
-                ));
-            }
-            fluid.push(fluid_slice(grid, info).map_err(|r| {
-                OutputError::format(path, format!("/fluid/slice message {k}: {r}"))
-            })?);
-        }
-        let unpaired = clouds.len() != infos.len() || grids.len() != slice_infos.len();
+        let unpaired = !data.clouds.is_empty()
+            || !data.infos.is_empty()
+            || !data.grids.is_empty()
+            || !data.slice_infos.is_empty();
         if unpaired && !truncated {
             return Err(OutputError::format(
                 path,
                 format!(
-                    "{} /spheres vs {} /frames and {} /fluid/slice vs {} /fluid/slice_info messages",
-                    clouds.len(),
-                    infos.len(),
-                    grids.len(),
-                    slice_infos.len()
+                    "unpaired messages at the end: {} /spheres, {} /frames, {} /fluid/slice, {} /fluid/slice_info",
+                    data.clouds.len(),
+                    data.infos.len(),
+                    data.grids.len(),
+                    data.slice_infos.len()
                 ),
             ));
         }
@@ -225,10 +179,10 @@ impl RunReader {
             time_scale,
             format_version,
             scene,
-            frames,
-            fluid,
-            rods,
-            events,
+            frames: data.frames,
+            fluid: data.fluid,
+            rods: data.rods,
+            events: data.events,
             channels,
             truncated,
         })
@@ -294,6 +248,71 @@ impl RunReader {
     pub fn truncated(&self) -> bool {
         self.truncated
     }
+}
+
+/// Decodes messages as they are read, pairing each `/spheres` point cloud with its `/frames`
+/// record and each `/fluid/slice` grid with its `/fluid/slice_info` record (written in the same
+/// chunk, so a complete chunk holds both).
+#[derive(Default)]
+struct Collector {
+    clouds: VecDeque<PointCloud>,
+    infos: VecDeque<FrameInfo>,
+    grids: VecDeque<Grid>,
+    slice_infos: VecDeque<SliceInfo>,
+    frames: Vec<SphereFrame>,
+    fluid: Vec<FluidSlice>,
+    rods: Vec<RodScalars>,
+    events: Vec<Event>,
+}
+
+impl Collector {
+    /// Decodes one message of `topic` (other topics than the data ones are skipped).
+    fn message(&mut self, topic: &str, data: &[u8]) -> Result<(), String> {
+        let bad = |e: &dyn std::fmt::Display| format!("a {topic} message does not decode: {e}");
+        match topic {
+            TOPIC_SPHERES => self
+                .clouds
+                .push_back(PointCloud::decode(data).map_err(|e| bad(&e))?),
+            TOPIC_FRAMES => self.infos.push_back(json(data).map_err(|e| bad(&e))?),
+            TOPIC_FLUID => self
+                .grids
+                .push_back(Grid::decode(data).map_err(|e| bad(&e))?),
+            TOPIC_FLUID_INFO => self.slice_infos.push_back(json(data).map_err(|e| bad(&e))?),
+            TOPIC_RODS => self.rods.push(rods_json(data).map_err(|e| bad(&e))?),
+            TOPIC_EVENTS => self.events.push(event_json(data).map_err(|e| bad(&e))?),
+            _ => {}
+        }
+        while let Some((cloud, info)) = pop_pair(&mut self.clouds, &mut self.infos) {
+            let k = self.frames.len();
+            if info.index != k as u64 {
+                return Err(format!("/frames record {k} has index {}", info.index));
+            }
+            let frame =
+                sphere_frame(&cloud, &info).map_err(|r| format!("/spheres message {k}: {r}"))?;
+            self.frames.push(frame);
+        }
+        while let Some((grid, info)) = pop_pair(&mut self.grids, &mut self.slice_infos) {
+            let k = self.fluid.len();
+            if info.index != k as u64 {
+                return Err(format!(
+                    "/fluid/slice_info record {k} has index {}",
+                    info.index
+                ));
+            }
+            let slice =
+                fluid_slice(&grid, &info).map_err(|r| format!("/fluid/slice message {k}: {r}"))?;
+            self.fluid.push(slice);
+        }
+        Ok(())
+    }
+}
+
+/// The front of both queues, if neither is empty.
+fn pop_pair<A, B>(a: &mut VecDeque<A>, b: &mut VecDeque<B>) -> Option<(A, B)> {
+    if a.is_empty() || b.is_empty() {
+        return None;
+    }
+    Some((a.pop_front()?, b.pop_front()?))
 }
 
 /// The schema, channel or message of a record outside a chunk; `None` for any other record.

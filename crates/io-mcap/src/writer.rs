@@ -135,10 +135,11 @@ impl RunWriter {
         options: WriterOptions,
     ) -> Result<RunWriter, OutputError> {
         let t0 = Instant::now();
+        let meta_what = format!("run metadata for {}", path.display());
         for key in meta.extra.keys() {
             if RESERVED_KEYS.contains(&key.as_str()) {
                 return Err(OutputError::invalid(
-                    "run metadata",
+                    meta_what,
                     format!("extra key `{key}` is reserved for the writer (it sets it itself)"),
                 ));
             }
@@ -148,7 +149,7 @@ impl RunWriter {
             None => match meta.extra.get("end_time") {
                 Some(s) => Some(s.trim().parse::<f64>().map_err(|e| {
                     OutputError::invalid(
-                        "run metadata",
+                        &meta_what,
                         format!("extra[\"end_time\"] = `{s}` is not a number of seconds: {e}"),
                     )
                 })?),
@@ -296,7 +297,9 @@ impl RunWriter {
     /// [`OutputError::Invalid`]; non-finite values are written as they are.
     pub fn frame(&mut self, f: &SphereFrame) -> Result<(), OutputError> {
         let t0 = Instant::now();
-        let r = check_frame(f).and_then(|()| self.send(Item::Frame(Box::new(f.clone()))));
+        let r = check_frame(f)
+            .map_err(|e| self.in_file(e))
+            .and_then(|()| self.send(Item::Frame(Box::new(f.clone()))));
         self.caller += t0.elapsed();
         r
     }
@@ -306,7 +309,9 @@ impl RunWriter {
     /// NaN (solid cells) and other non-finite values are written as they are.
     pub fn fluid(&mut self, s: &FluidSlice) -> Result<(), OutputError> {
         let t0 = Instant::now();
-        let r = check_slice(s).and_then(|()| self.send(Item::Fluid(Box::new(s.clone()))));
+        let r = check_slice(s)
+            .map_err(|e| self.in_file(e))
+            .and_then(|()| self.send(Item::Fluid(Box::new(s.clone()))));
         self.caller += t0.elapsed();
         r
     }
@@ -347,6 +352,17 @@ impl RunWriter {
             caller_seconds: self.caller.as_secs_f64(),
             writer_seconds: report.busy.as_secs_f64(),
         })
+    }
+
+    /// An [`OutputError::Invalid`] with this writer's file named in its `what`.
+    fn in_file(&self, e: OutputError) -> OutputError {
+        match e {
+            OutputError::Invalid { what, reason } => OutputError::Invalid {
+                what: format!("{what} for {}", self.path.display()),
+                reason,
+            },
+            other => other,
+        }
     }
 
     /// Hands an item to the background thread; if the thread has stopped, its error.

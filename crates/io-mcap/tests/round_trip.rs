@@ -227,3 +227,10 @@ fn non_finite_json_numbers_read_back_as_nan() {
     assert_eq!(got.rods[0], rods.rods[0]);
     std::fs::remove_file(&path).ok();
 }
+
+#[test]
+fn writer_and_reader_can_move_between_threads() {
+    fn is_send<T: Send>() {}
+    is_send::<RunWriter>();
+    is_send::<RunReader>();
+}
