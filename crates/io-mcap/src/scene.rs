@@ -187,19 +187,24 @@ fn clip_plane_to_box(p: DVec3, n: DVec3, lo: DVec3, hi: DVec3) -> Vec<DVec3> {
     unique
 }
 
+/// Twice the signed area of a polygon (> 0 counter-clockwise).
+fn signed_area2(poly: &[[f64; 2]]) -> f64 {
+    let n = poly.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (poly[i], poly[(i + 1) % n]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum()
+}
+
 /// Ear-clipping triangulation of a simple polygon (either winding): index triples.
 fn triangulate(poly: &[[f64; 2]]) -> Vec<[usize; 3]> {
     let n = poly.len();
     if n < 3 {
         return Vec::new();
     }
-    let area2: f64 = (0..n)
-        .map(|i| {
-            let (a, b) = (poly[i], poly[(i + 1) % n]);
-            a[0] * b[1] - b[0] * a[1]
-        })
-        .sum();
-    let sign = if area2 >= 0.0 { 1.0 } else { -1.0 };
+    let sign = if signed_area2(poly) >= 0.0 { 1.0 } else { -1.0 };
     let cross = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
         ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])) * sign
     };
@@ -325,6 +330,11 @@ pub fn walls_entity(scene: &StaticScene, s: f64) -> SceneEntity {
                 if n < 3 {
                     continue;
                 }
+                // Counter-clockwise, so every face's winding points out of the prism.
+                let mut vertices = vertices.clone();
+                if signed_area2(&vertices) < 0.0 {
+                    vertices.reverse();
+                }
                 let at = |i: usize, z: f64| DVec3::new(vertices[i][0], vertices[i][1], z);
                 let mut points = Vec::with_capacity(6 * n + 6 * (n - 2));
                 for i in 0..n {
@@ -333,7 +343,7 @@ pub fn walls_entity(scene: &StaticScene, s: f64) -> SceneEntity {
                         (at(i, *z_min), at(j, *z_min), at(i, *z_max), at(j, *z_max));
                     points.extend([a0, b0, b1, a0, b1, a1].map(|q| point(q, s)));
                 }
-                for [a, b, c] in triangulate(vertices) {
+                for [a, b, c] in triangulate(&vertices) {
                     points
                         .extend([at(a, *z_min), at(c, *z_min), at(b, *z_min)].map(|q| point(q, s)));
                     points
@@ -455,6 +465,46 @@ mod tests {
         );
         assert_eq!(tris.len(), 4);
         assert!((area - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn prism_faces_point_outward_for_either_winding() {
+        use geometry::Wall;
+        for vertices in [
+            vec![[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]],
+            vec![[0.0, 0.0], [0.0, 1.0], [2.0, 1.0], [2.0, 0.0]],
+        ] {
+            let scene = StaticScene {
+                domain_min: DVec3::splat(-1.0),
+                domain_max: DVec3::splat(3.0),
+                walls: vec![Wall::new(
+                    "prism",
+                    Shape::ExtrudedPolygon {
+                        vertices,
+                        z_min: 0.0,
+                        z_max: 1.0,
+                        free: FreeSide::Outside,
+                    },
+                )],
+            };
+            let e = walls_entity(&scene, 1.0);
+            let pts = &e.triangles[0].points;
+            let centre = DVec3::new(1.0, 0.5, 0.5);
+            let v = |p: &Point3| DVec3::new(p.x, p.y, p.z);
+            let inward = pts
+                .chunks(3)
+                .filter(|t| {
+                    let (a, b, c) = (v(&t[0]), v(&t[1]), v(&t[2]));
+                    (b - a).cross(c - a).dot((a + b + c) / 3.0 - centre) <= 0.0
+                })
+                .count();
+            println!(
+                "prism: {} triangles, reference 0 facing inward, measured {inward}",
+                pts.len() / 3
+            );
+            assert_eq!(pts.len() / 3, 12);
+            assert_eq!(inward, 0);
+        }
     }
 
     #[test]

@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -67,6 +67,9 @@ pub struct WriteStats {
     /// Seconds the caller spent in `frame`, `fluid`, `rods` and `event` (checks, copies, and
     /// waiting when the queue was full).
     pub caller_seconds: f64,
+    /// Of `caller_seconds`, the seconds spent waiting because the queue was full (the
+    /// background thread was behind).
+    pub caller_blocked_seconds: f64,
     /// Seconds the background thread spent encoding and writing (including the final summary).
     pub writer_seconds: f64,
 }
@@ -98,6 +101,7 @@ pub struct RunWriter {
     thread: Option<JoinHandle<Result<ThreadReport, OutputError>>>,
     setup: Duration,
     caller: Duration,
+    blocked: Duration,
 }
 
 /// Channel ids of the background writer.
@@ -274,6 +278,7 @@ impl RunWriter {
             thread: Some(thread),
             setup: t0.elapsed(),
             caller: Duration::ZERO,
+            blocked: Duration::ZERO,
         })
     }
 
@@ -350,6 +355,7 @@ impl RunWriter {
             fluid_slices: report.fluid_slices,
             setup_seconds: self.setup.as_secs_f64(),
             caller_seconds: self.caller.as_secs_f64(),
+            caller_blocked_seconds: self.blocked.as_secs_f64(),
             writer_seconds: report.busy.as_secs_f64(),
         })
     }
@@ -373,7 +379,17 @@ impl RunWriter {
                 reason: "the writer has already failed".to_string(),
             });
         };
-        if tx.send(item).is_ok() {
+        let sent = match tx.try_send(item) {
+            Ok(()) => true,
+            Err(TrySendError::Full(item)) => {
+                let t0 = Instant::now();
+                let sent = tx.send(item).is_ok();
+                self.blocked += t0.elapsed();
+                sent
+            }
+            Err(TrySendError::Disconnected(_)) => false,
+        };
+        if sent {
             return Ok(());
         }
         // The thread ended early: it failed; report why.
