@@ -51,8 +51,20 @@
 //!   complete chunk and reports [`RunReader::truncated`].
 //! - **Background writing.** [`RunWriter`]'s calls check the input (array lengths, bond
 //!   indices, id range: [`OutputError::Invalid`]) and copy it into a bounded queue; a thread
-//!   encodes and writes. [`WriteStats`] reports the seconds spent on both sides.
+//!   encodes and writes. [`WriteStats`] reports the seconds spent on both sides (and how long
+//!   the caller waited on a full queue).
 //!   Dropping a writer without [`RunWriter::finish`] still closes the file properly.
+//!
+//! # Viewing a run
+//!
+//! Open the file in Foxglove (or Lichtblick) and import `docs/foxglove-layout.json`: a 3D panel
+//! with `/scene`, `/spheres` and `/fluid/slice` (coloured by `speed`) and its camera on a
+//! 40 × 20 × 20 µm domain at `length_scale` 1e6 (adjust its target for other domains), a Plot of
+//! `/rods.rods[0].end_to_end_ratio` and a raw-messages panel of `/events`. Not verified here
+//! (no Foxglove in the test environment): how the 3D panel draws the grid's NaN (solid) cells,
+//! and whether the `walls` entity, sent once on `/scene`, survives a seek (players re-send only
+//! the last message of a topic before the seek time; play from the start to see the walls).
+//! The Python check of the file is `tests/read_mcap.py`.
 //!
 //! # Example
 //!
