@@ -1,7 +1,7 @@
 //! The file layout shared by the writer and the reader: topics, schema names, the packed field
 //! lists, the companion JSON records and the display scales.
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
 
 /// Version of the file layout below, written to the metadata record (`format_version`).
 pub const FORMAT_VERSION: &str = "1";
@@ -69,6 +69,7 @@ pub struct FrameInfo {
     /// Sequence number of the frame in the file (0, 1, …), as of its `/spheres` message.
     pub index: u64,
     /// Simulated time (s).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub time: f64,
     /// DEM step count.
     pub step: u64,
@@ -85,17 +86,34 @@ pub struct SliceInfo {
     /// Sequence number of the slice in the file (0, 1, …).
     pub index: u64,
     /// Simulated time (s).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub time: f64,
     /// Fluid step count.
     pub step: u64,
     /// Axis normal to the slice.
     pub normal_axis: usize,
     /// Centre of cell (0, 0) (m).
+    #[serde(deserialize_with = "array_or_nan")]
     pub origin: [f64; 3],
     /// Cell size along the two in-plane axes (m).
+    #[serde(deserialize_with = "array_or_nan")]
     pub cell_size: [f64; 2],
     /// Cells along the two in-plane axes.
     pub dims: [usize; 2],
+}
+
+/// A JSON number, or NaN for `null` (how `serde_json` writes a non-finite `f64`).
+fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// An array of JSON numbers, NaN for each `null`.
+fn array_or_nan<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
+    let v: Vec<Option<f64>> = Vec::deserialize(d)?;
+    let n = v.len();
+    let v: Vec<f64> = v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect();
+    v.try_into()
+        .map_err(|_| serde::de::Error::invalid_length(n, &"an array of the expected length"))
 }
 
 /// JSON Schema of [`FrameInfo`].

@@ -42,7 +42,8 @@
 //!   (shortest round-trip printing, `serde_json`'s `float_roundtrip` parsing). Ids are stored as
 //!   `f64`, exact below 2^53: larger ids are refused. So [`RunReader`] returns bit for bit what
 //!   [`RunWriter`] was given (NaN cells included). JSON has no NaN: a non-finite number in
-//!   [`RodScalars`] or [`Event`] is written as `null` and read back as NaN.
+//!   a JSON field ([`RodScalars`], [`Event`], a frame's or slice's time, a slice's origin or cell
+//!   size) is written as `null` and read back as NaN; a [`StaticScene`] with one is refused.
 //! - **Chunking and crash safety.** zstd chunks, ended after every sphere frame, every fluid
 //!   slice and every event (per-rod scalars join the next chunk); each time the chunk is
 //!   finished the buffered bytes are written to the file (the OS has them, so a killed process

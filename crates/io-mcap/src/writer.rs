@@ -164,6 +164,20 @@ impl RunWriter {
         let length_scale = length_scale_for(extent);
         let time_scale = time_scale_for(end_time);
 
+        let scene_what = || format!("static scene for {}", path.display());
+        let scene_json = serde_json::to_string(scene)
+            .map_err(|e| OutputError::invalid(scene_what(), e.to_string()))?;
+        // JSON has no NaN: a non-finite number would come back as `null` and not read.
+        if serde_json::from_str::<StaticScene>(&scene_json)
+            .ok()
+            .as_ref()
+            != Some(scene)
+        {
+            return Err(OutputError::invalid(
+                scene_what(),
+                "a non-finite number (domain corner or wall parameter)",
+            ));
+        }
         let file = File::create(path).map_err(|source| OutputError::Io {
             path: path.to_path_buf(),
             action: "creating",
@@ -193,8 +207,6 @@ impl RunWriter {
         md.insert("length_scale".to_string(), length_scale.to_string());
         md.insert("time_scale".to_string(), time_scale.to_string());
         md.insert("format_version".to_string(), FORMAT_VERSION.to_string());
-        let scene_json = serde_json::to_string(scene)
-            .map_err(|e| OutputError::invalid("static scene", e.to_string()))?;
         md.insert("static_scene".to_string(), scene_json);
         w.write_metadata(&Metadata {
             name: METADATA_NAME.to_string(),

@@ -58,6 +58,14 @@ fn mismatched_frames_and_slices_are_invalid_and_the_file_stays_good() {
     f.velocity[0] = DVec3::new(f64::NAN, f64::INFINITY, f64::NEG_INFINITY);
     w.frame(&f).unwrap();
     w.frame(good).unwrap();
+    // Even in the fields that go through JSON (read back as NaN, JSON having none).
+    let mut f = good.clone();
+    f.time = f64::NAN;
+    w.frame(&f).unwrap();
+    let mut s = run.slices[0].clone();
+    s.time = f64::INFINITY;
+    s.origin.x = f64::NAN;
+    w.fluid(&s).unwrap();
     w.finish().unwrap();
     let r = RunReader::open(&path).unwrap();
     println!(
@@ -65,11 +73,18 @@ fn mismatched_frames_and_slices_are_invalid_and_the_file_stays_good() {
         r.frames().len(),
         r.truncated()
     );
-    assert_eq!(r.frames().len(), 2);
+    assert_eq!(r.frames().len(), 3);
     assert!(!r.truncated());
     let v = r.frames()[0].velocity[0];
     assert!(v.x.is_nan() && v.y == f64::INFINITY && v.z == f64::NEG_INFINITY);
     assert_eq!(r.frames()[1], *good);
+    let (t, s) = (r.frames()[2].time, &r.fluid_slices()[0]);
+    println!(
+        "NaN frame time: measured {t}; inf slice time, NaN origin x: measured {}, {} (JSON null → NaN)",
+        s.time, s.origin.x
+    );
+    assert!(t.is_nan() && s.time.is_nan() && s.origin.x.is_nan());
+    assert_eq!(s.pressure.len(), 35);
     std::fs::remove_file(&path).ok();
 }
 
@@ -85,6 +100,11 @@ fn bad_metadata_and_paths_are_errors() {
     meta.extra.insert("end_time".into(), "soon".into());
     let r = RunWriter::create(&path, &meta, &run.scene, WriterOptions::default()).map(|_| ());
     expect_invalid(r, "end_time not a number", "end_time");
+
+    let mut scene = run.scene.clone();
+    scene.domain_max.y = f64::NAN;
+    let r = RunWriter::create(&path, &run.meta, &scene, WriterOptions::default()).map(|_| ());
+    expect_invalid(r, "NaN in the static scene", "non-finite");
 
     let missing = std::path::Path::new("/nonexistent-dir-io-mcap/run.mcap");
     match RunWriter::create(missing, &run.meta, &run.scene, WriterOptions::default()) {
