@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 use foxglove::Decode;
 use foxglove::messages::{Grid, PackedElementField, PointCloud, packed_element_field::NumericType};
 use glam::{DQuat, DVec3};
-use mcap::records::Record;
+use mcap::records::{Record, op};
+use mcap::sans_io::{LinearReadEvent, LinearReaderOptions};
 use serde::Deserialize;
 use serde::de::DeserializeOwned;
 
@@ -68,9 +69,6 @@ impl RunReader {
             action: "reading",
             source,
         })?;
-        let mut lin =
-            mcap::read::LinearReader::new(&bytes).map_err(|e| OutputError::mcap(path, e))?;
-
         let mut meta: Option<BTreeMap<String, String>> = None;
         let mut schemas: HashMap<u16, (String, String)> = HashMap::new();
         // channel id -> (schema id, topic, message encoding)
@@ -80,33 +78,43 @@ impl RunReader {
         let mut saw_footer = false;
         let mut failed: Option<String> = None;
 
-        for record in lin.by_ref() {
-            let record = match record {
-                Ok(r) => r,
+        // Whole records of the file, chunks undecoded (each is decoded on its own).
+        let mut records = Records::new(
+            &bytes,
+            LinearReaderOptions::default()
+                .with_emit_chunks(true)
+                .with_record_length_limit(bytes.len()),
+        );
+        while let Some(next) = records.next_record() {
+            let items = match next {
                 Err(e) => {
                     failed = Some(e.to_string());
                     break;
                 }
-            };
-            let items = match record {
-                Record::Metadata(m) if m.name == METADATA_NAME => {
-                    meta.get_or_insert(m.metadata);
-                    continue;
-                }
-                Record::Footer(_) => {
-                    saw_footer = true;
-                    continue;
-                }
-                Record::Chunk { header, data } => match chunk_items(header, &data) {
+                Ok((op::CHUNK, body)) => match chunk_items(&body) {
                     Ok(items) => items,
-                    Err(()) => {
-                        failed = Some("a chunk that does not decode".to_string());
+                    Err(e) => {
+                        failed = Some(e);
                         break;
                     }
                 },
-                other => match item_of(other) {
-                    Some(item) => vec![item],
-                    None => continue,
+                Ok((opcode, body)) => match mcap::read::parse_record(opcode, &body) {
+                    Err(e) => {
+                        failed = Some(e.to_string());
+                        break;
+                    }
+                    Ok(Record::Metadata(m)) if m.name == METADATA_NAME => {
+                        meta.get_or_insert(m.metadata);
+                        continue;
+                    }
+                    Ok(Record::Footer(_)) => {
+                        saw_footer = true;
+                        continue;
+                    }
+                    Ok(other) => match item_of(other) {
+                        Some(item) => vec![item],
+                        None => continue,
+                    },
                 },
             };
             for item in items {
@@ -243,8 +251,8 @@ impl RunReader {
         &self.channels
     }
 
-    /// True if the file ended before its footer (a killed run, a partial copy): what was read
-    /// is every complete chunk.
+    /// True if the file ended before its footer (a killed run, a partial copy) or reading
+    /// stopped at a damaged record: what was read is every complete chunk before that point.
     pub fn truncated(&self) -> bool {
         self.truncated
     }
@@ -334,12 +342,86 @@ fn item_of(record: Record<'_>) -> Option<Item> {
     }
 }
 
-/// Every record of a complete chunk, or `Err` if any of it fails to decode.
-fn chunk_items(header: mcap::records::ChunkHeader, data: &[u8]) -> Result<Vec<Item>, ()> {
-    let reader = mcap::read::ChunkReader::new(header, data).map_err(|_| ())?;
+/// Records of MCAP bytes in memory, through the sans-I/O linear reader (whose options bound
+/// every allocation).
+struct Records<'a> {
+    reader: mcap::sans_io::LinearReader,
+    rest: &'a [u8],
+}
+
+impl<'a> Records<'a> {
+    fn new(input: &'a [u8], options: LinearReaderOptions) -> Self {
+        Self {
+            reader: mcap::sans_io::LinearReader::new_with_options(options),
+            rest: input,
+        }
+    }
+
+    /// The next record's opcode and body, an error where the bytes stop making sense or end
+    /// early, `None` at a proper end.
+    fn next_record(&mut self) -> Option<mcap::McapResult<(u8, Vec<u8>)>> {
+        loop {
+            let need = match self.reader.next_event()? {
+                Ok(LinearReadEvent::ReadRequest(n)) => n,
+                Ok(LinearReadEvent::Record { opcode, data }) => {
+                    return Some(Ok((opcode, data.to_vec())));
+                }
+                Err(e) => return Some(Err(e)),
+            };
+            let k = need.min(self.rest.len());
+            self.reader.insert(k).copy_from_slice(&self.rest[..k]);
+            self.reader.notify_read(k);
+            self.rest = &self.rest[k..];
+        }
+    }
+}
+
+/// Every record of one complete chunk (its record body), or why it is damaged. The chunk is
+/// decompressed whole and its CRC checked before any record is taken from it.
+fn chunk_items(body: &[u8]) -> Result<Vec<Item>, String> {
+    let header = match mcap::read::parse_record(op::CHUNK, body) {
+        Ok(Record::Chunk { header, .. }) => header,
+        Ok(_) => return Err("a chunk record that is not a chunk".to_string()),
+        Err(e) => return Err(format!("a damaged chunk header: {e}")),
+    };
+    // The decompressor allocates the declared size up front: refuse a size no compressed data
+    // of this length can have, rather than abort on the allocation. A zstd block of at least
+    // 4 bytes yields at most 128 KiB, so the ratio is at most 32768.
+    let limit = match header.compression.as_str() {
+        "" => header.compressed_size,
+        _ => header
+            .compressed_size
+            .saturating_mul(32 * 1024)
+            .saturating_add(128 * 1024),
+    };
+    if header.uncompressed_size > limit {
+        return Err(format!(
+            "a chunk declaring {} bytes from {} compressed",
+            header.uncompressed_size, header.compressed_size
+        ));
+    }
+    let limit = usize::try_from(header.uncompressed_size)
+        .unwrap_or(usize::MAX)
+        .max(body.len());
+    let mut record = Vec::with_capacity(9 + body.len());
+    record.push(op::CHUNK);
+    record.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    record.extend_from_slice(body);
+    let mut records = Records::new(
+        &record,
+        LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_skip_end_magic(true)
+            .with_validate_chunk_crcs(true)
+            .with_prevalidate_chunk_crcs(true)
+            .with_record_length_limit(limit),
+    );
     let mut items = Vec::new();
-    for record in reader {
-        if let Some(item) = item_of(record.map_err(|_| ())?) {
+    while let Some(next) = records.next_record() {
+        let (opcode, data) = next.map_err(|e| format!("a damaged chunk: {e}"))?;
+        let record = mcap::read::parse_record(opcode, &data)
+            .map_err(|e| format!("a damaged record in a chunk: {e}"))?;
+        if let Some(item) = item_of(record) {
             items.push(item);
         }
     }

@@ -216,14 +216,21 @@ impl RunWriter {
 
         let no_meta = BTreeMap::new();
         let proto = |w: &mut mcap::Writer<_>, topic: &str, schema: Option<foxglove::Schema>| {
-            let schema = schema.expect("foxglove's well-known messages have schemas");
-            let sid = w.add_schema(&schema.name, &schema.encoding, &schema.data)?;
+            let schema = schema.ok_or_else(|| {
+                OutputError::mcap(
+                    path,
+                    format!("the foxglove crate gives no schema for {topic}"),
+                )
+            })?;
+            let sid = w
+                .add_schema(&schema.name, &schema.encoding, &schema.data)
+                .map_err(mcap_err)?;
             w.add_channel(sid, topic, "protobuf", &no_meta)
+                .map_err(mcap_err)
         };
-        let scene_id = proto(&mut w, TOPIC_SCENE, SceneUpdate::get_schema()).map_err(mcap_err)?;
-        let spheres_id =
-            proto(&mut w, TOPIC_SPHERES, PointCloud::get_schema()).map_err(mcap_err)?;
-        let fluid_id = proto(&mut w, TOPIC_FLUID, Grid::get_schema()).map_err(mcap_err)?;
+        let scene_id = proto(&mut w, TOPIC_SCENE, SceneUpdate::get_schema())?;
+        let spheres_id = proto(&mut w, TOPIC_SPHERES, PointCloud::get_schema())?;
+        let fluid_id = proto(&mut w, TOPIC_FLUID, Grid::get_schema())?;
         let json = |w: &mut mcap::Writer<_>, topic: &str, name: &str, schema: &str| {
             let sid = w.add_schema(name, "jsonschema", schema.as_bytes())?;
             w.add_channel(sid, topic, "json", &no_meta)

@@ -203,3 +203,34 @@ fn killed_writer_keeps_every_flushed_frame() {
     assert_eq!(r.frames(), &run.frames[..10]);
     std::fs::remove_file(&path).ok();
 }
+
+#[test]
+fn corrupted_bytes_are_errors_or_data_never_panics() {
+    let (run, bytes) = write_full("corrupt");
+    let path = common::temp_path("corrupt-copy");
+    let mut outcomes = [0usize; 2];
+    let step = (bytes.len() / 300).max(1);
+    for at in (0..bytes.len()).step_by(step) {
+        for flip in [0x01u8, 0x80, 0xff] {
+            let mut b = bytes.clone();
+            b[at] ^= flip;
+            std::fs::write(&path, &b).unwrap();
+            let r = std::panic::catch_unwind(|| RunReader::open(&path));
+            match r {
+                Ok(Ok(r)) => {
+                    // Chunk CRCs guard the data: damage never reads back as wrong frames.
+                    let k = r.frames().len();
+                    assert_eq!(r.frames(), &run.frames[..k], "byte {at} ^ {flip:#04x}");
+                    outcomes[0] += 1;
+                }
+                Ok(Err(_)) => outcomes[1] += 1,
+                Err(_) => panic!("byte {at} ^ {flip:#04x}: RunReader::open panicked"),
+            }
+        }
+    }
+    println!(
+        "corrupted copies: {} opened (frames read = a prefix of those written), {} refused with an error, reference 0 panics, measured 0",
+        outcomes[0], outcomes[1]
+    );
+    std::fs::remove_file(&path).ok();
+}
