@@ -48,8 +48,11 @@
 //!   slice and every event (per-rod scalars join the next chunk); each time the chunk is
 //!   finished the buffered bytes are written to the file (the OS has them, so a killed process
 //!   leaves every complete chunk on disk). A killed run loses at most what was queued since the
-//!   last frame, slice or event. [`RunReader::open`] reads such a file linearly up to its last
-//!   complete chunk and reports [`RunReader::truncated`].
+//!   last frame, slice or event. [`RunReader::open`] reads the file linearly (it needs no
+//!   summary): each chunk is decompressed whole and its CRC checked before its records are used,
+//!   so a killed run's file, a partial copy or a file still being written reads up to its last
+//!   complete chunk, and a damaged chunk stops the reading there; both are reported by
+//!   [`RunReader::truncated`]. The reader holds the file in memory while it decodes it.
 //! - **Background writing.** [`RunWriter`]'s calls check the input (array lengths, bond
 //!   indices, id range: [`OutputError::Invalid`]) and copy it into a bounded queue; a thread
 //!   encodes and writes. [`WriteStats`] reports the seconds spent on both sides (and how long
