@@ -3,6 +3,7 @@
 //! the expected ones. Skipped (passes, printing "SKIPPED: pvpython not installed") without
 //! `pvpython` on PATH, unless `RODFLOW_REQUIRE_PVPYTHON=1`.
 
+#[path = "common_vtk/mod.rs"]
 mod common;
 
 use std::path::PathBuf;

@@ -1,6 +1,7 @@
 //! ParaView export: the synthetic run written and parsed back (counts, bit-exact values, NaN),
 //! the clipped wall areas against their analytic values, and the error cases.
 
+#[path = "common_vtk/mod.rs"]
 mod common;
 
 use std::path::{Path, PathBuf};
