@@ -11,6 +11,10 @@ pub const METADATA_NAME: &str = "rodflow";
 
 /// Topic of the Foxglove scene (walls once, then one entity per rod and frame).
 pub const TOPIC_SCENE: &str = "/scene";
+/// Topic of the static walls and the domain outline (`foxglove.SceneUpdate`, once at t = 0):
+/// their own topic, so a player that re-sends the last message of each topic on a seek keeps
+/// them.
+pub const TOPIC_WALLS: &str = "/walls";
 /// Topic of the per-sphere point cloud (every sphere field, exact).
 pub const TOPIC_SPHERES: &str = "/spheres";
 /// Topic of the per-frame companion record (time, step, sphere count, bonds).

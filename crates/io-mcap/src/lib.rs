@@ -9,7 +9,8 @@
 //!
 //! | topic | schema (encoding) | content |
 //! |---|---|---|
-//! | `/scene` | `foxglove.SceneUpdate` (protobuf) | entity `walls` once at t = 0 (lifetime 0 = forever): planes clipped to the domain box as triangle lists, solid boxes as cubes and container boxes as outlines, cylinders, extruded polygons as triangle lists of side faces and caps, solid sides grey translucent; the domain box outline. Then per frame one entity `rod/<k>` per rod: a sphere per sphere (size = diameter, colour by rod) and a `LINE_LIST` of its bonds |
+//! | `/walls` | `foxglove.SceneUpdate` (protobuf) | entity `walls` once at t = 0 (lifetime 0 = forever; its own topic, so a seek keeps it): planes clipped to the domain box as triangle lists, solid boxes as cubes and container boxes as outlines, cylinders, extruded polygons as triangle lists of side faces and caps, solid sides grey translucent; the domain box outline |
+//! | `/scene` | `foxglove.SceneUpdate` (protobuf) | per frame one entity `rod/<k>` per rod: a sphere per sphere (size = diameter, colour by rod) and a `LINE_LIST` of its bonds |
 //! | `/spheres` | `foxglove.PointCloud` (protobuf) | per frame, one point per sphere, packed `FLOAT64` fields [`format::SPHERE_FIELDS`]: `x, y, z` in display units for the 3D panel, then the exact SI values `pos_x, pos_y, pos_z, radius, vx, vy, vz, wx, wy, wz, qx, qy, qz, qw, id, rod` |
 //! | `/frames` | `rodflow.FrameInfo` (json) | per frame: sequence number, SI time, step, sphere count and the bonds (index pairs) |
 //! | `/fluid/slice` | `foxglove.Grid` (protobuf) | per slice, packed `FLOAT64` fields `speed, pressure, u_x, u_y, u_z` (SI, NaN in solid cells); pose = the slice's corner and plane in display units, `column_count = dims[0]`, rows along the second in-plane axis |
@@ -63,12 +64,12 @@
 //! # Viewing a run
 //!
 //! Open the file in Foxglove (or Lichtblick) and import `docs/foxglove-layout.json`: a 3D panel
-//! with `/scene`, `/spheres` and `/fluid/slice` (coloured by `speed`) and its camera on a
-//! 40 × 20 × 20 µm domain at `length_scale` 1e6 (adjust its target for other domains), a Plot of
-//! `/rods.rods[0].end_to_end_ratio` and a raw-messages panel of `/events`. Not verified here
-//! (no Foxglove in the test environment): how the 3D panel draws the grid's NaN (solid) cells,
-//! and whether the `walls` entity, sent once on `/scene`, survives a seek (players re-send only
-//! the last message of a topic before the seek time; play from the start to see the walls).
+//! with `/walls`, `/scene`, `/spheres` and `/fluid/slice` (coloured by `speed`) and its camera on
+//! a 40 × 20 × 20 µm domain at `length_scale` 1e6 (adjust its target for other domains), a Plot
+//! of `/rods.rods[0].end_to_end_ratio` and a raw-messages panel of `/events`. The walls have
+//! their own topic because players re-send only the last message of each topic before a seek
+//! time. Not verified here (no Foxglove in the test environment): how the 3D panel draws the
+//! grid's NaN (solid) cells.
 //! The Python check of the file is `tests/read_mcap.py`.
 //!
 //! # Example

@@ -21,7 +21,7 @@ use crate::format::{
     FLUID_FIELDS, FORMAT_VERSION, FRAME_ID, FrameInfo, JSON_SCHEMA_EVENT, JSON_SCHEMA_FRAME_INFO,
     JSON_SCHEMA_RODS, JSON_SCHEMA_SLICE_INFO, MAX_EXACT_F64_INT, METADATA_NAME, RESERVED_KEYS,
     SCHEMA_EVENT, SCHEMA_FRAME_INFO, SCHEMA_RODS, SCHEMA_SLICE_INFO, SPHERE_FIELDS, SliceInfo,
-    TOPIC_EVENTS, TOPIC_FLUID, TOPIC_FLUID_INFO, TOPIC_FRAMES, TOPIC_RODS, TOPIC_SCENE,
+    TOPIC_EVENTS, TOPIC_FLUID, TOPIC_FLUID_INFO, TOPIC_FRAMES, TOPIC_RODS, TOPIC_SCENE, TOPIC_WALLS,
     TOPIC_SPHERES, length_scale_for, log_time_ns, time_scale_for,
 };
 use crate::model::{Event, FluidSlice, RodScalars, RunMetadata, SphereFrame, StaticScene};
@@ -107,6 +107,7 @@ pub struct RunWriter {
 /// Channel ids of the background writer.
 struct Channels {
     scene: u16,
+    walls: u16,
     spheres: u16,
     frames: u16,
     fluid: u16,
@@ -229,6 +230,7 @@ impl RunWriter {
                 .map_err(mcap_err)
         };
         let scene_id = proto(&mut w, TOPIC_SCENE, SceneUpdate::get_schema())?;
+        let walls_id = proto(&mut w, TOPIC_WALLS, SceneUpdate::get_schema())?;
         let spheres_id = proto(&mut w, TOPIC_SPHERES, PointCloud::get_schema())?;
         let fluid_id = proto(&mut w, TOPIC_FLUID, Grid::get_schema())?;
         let json = |w: &mut mcap::Writer<_>, topic: &str, name: &str, schema: &str| {
@@ -258,6 +260,7 @@ impl RunWriter {
             w,
             ch: Channels {
                 scene: scene_id,
+                walls: walls_id,
                 spheres: spheres_id,
                 frames: frames_id,
                 fluid: fluid_id,
@@ -277,7 +280,7 @@ impl RunWriter {
             deletions: Vec::new(),
             entities: vec![walls_entity(scene, length_scale)],
         };
-        sink.put_proto(sink.ch.scene, TOPIC_SCENE, 0, &walls)?;
+        sink.put_proto(sink.ch.walls, TOPIC_WALLS, 0, &walls)?;
         sink.flush()?;
 
         let (tx, rx) = sync_channel(options.queue_depth.max(1));

@@ -74,7 +74,8 @@ fn python_mcap_reads_the_run_file() {
     let slices = common::SLICES as u64;
     let expected = json!({
         "channels": {
-            "/scene": channel("foxglove.SceneUpdate", true, frames + 1),
+            "/scene": channel("foxglove.SceneUpdate", true, frames),
+            "/walls": channel("foxglove.SceneUpdate", true, 1),
             "/spheres": channel("foxglove.PointCloud", true, frames),
             "/fluid/slice": channel("foxglove.Grid", true, slices),
             "/frames": channel("rodflow.FrameInfo", false, frames),

@@ -120,14 +120,14 @@ def main():
     # 3. The raw bytes parsed with the foxglove_schemas_protobuf classes.
     with open(path, "rb") as f:
         reader = make_reader(f)
-        raw = {"/scene": [], "/spheres": [], "/fluid/slice": [], "/rods": [], "/events": []}
+        raw = {"/scene": [], "/walls": [], "/spheres": [], "/fluid/slice": [], "/rods": [], "/events": []}
         for schema, channel, message in reader.iter_messages(topics=list(raw), log_time_order=False):
             raw[channel.topic].append(message.data)
-    walls = SceneUpdate.FromString(raw["/scene"][0])
-    check("first /scene entity", "walls", walls.entities[0].id)
+    walls = SceneUpdate.FromString(raw["/walls"][0])
+    check("the /walls entity", "walls", walls.entities[0].id)
     check("walls: triangle lists (plane + 2 extruded polygons)", exp["wall_triangle_lists"], len(walls.entities[0].triangles))
     check("walls: cylinders", exp["wall_cylinders"], len(walls.entities[0].cylinders))
-    rods_scene = SceneUpdate.FromString(raw["/scene"][1 + sph["frame"]])
+    rods_scene = SceneUpdate.FromString(raw["/scene"][sph["frame"]])
     check("rod entities per frame", [f"rod/{k}" for k in range(exp["rods"])], [e.id for e in rods_scene.entities])
     rod_entity = rods_scene.entities[sph["rod"]]
     local = sph["index"] - sph["rod"] * exp["spheres_per_rod"]

@@ -10,8 +10,9 @@ fn expected_channels() -> Vec<(&'static str, &'static str, &'static str, u64)> {
             "/scene",
             "foxglove.SceneUpdate",
             "protobuf",
-            1 + common::FRAMES as u64,
+            common::FRAMES as u64,
         ),
+        ("/walls", "foxglove.SceneUpdate", "protobuf", 1),
         (
             "/spheres",
             "foxglove.PointCloud",
