@@ -54,6 +54,7 @@
 //! conserved with the work of the bond loads to the integrator's accuracy (REFERENCES B7).
 
 use glam::{DQuat, DVec3};
+use serde::{Deserialize, Serialize};
 
 use crate::material::{BondBreakage, RodMaterial};
 use crate::spheres::SphereId;
@@ -159,7 +160,7 @@ impl BondParams {
 }
 
 /// The incremental (history) part of a bond: elastic shear force and moments on sphere `a`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BondState {
     /// Elastic shear force on `a` (N), normal to `axis`.
     pub shear_force: DVec3,
@@ -207,7 +208,7 @@ pub struct BondEnd {
 
 /// Loads of one bond evaluation, split by channel (all on sphere `a` unless stated; the
 /// forces on `b` are the negatives).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct BondLoads {
     /// Total force on `a` (N); `b` gets `−force_a`.
     pub force_a: DVec3,

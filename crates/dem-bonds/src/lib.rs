@@ -89,7 +89,7 @@ pub use material::{BondBreakage, RodMaterial};
 pub use rod::{Centreline, FreeSphereSpec, RodSpec};
 pub use spheres::{Fixity, SphereId, Spheres};
 pub use system::{
-    DemConfig, DemSystem, EnergyReport, RodInfo, StepStats, estimate_time_step,
-    estimate_time_step_with,
+    BondSnapshot, DemConfig, DemSnapshot, DemSystem, EnergyReport, RodInfo, SphereSnapshot,
+    StepStats, estimate_time_step, estimate_time_step_with,
 };
 pub use timestep::{Criterion, CriterionLimit, TimeStepReport};

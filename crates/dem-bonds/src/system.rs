@@ -60,16 +60,18 @@
 // One concern a module, each using only the ones above it in this list: plain data and the
 // config check (`types`), the state (`state`), integration pieces (`integrate`), neighbour
 // rebuild and storage order (`neighbors`), energies and diagnosis (`diagnostics`), the step
-// (`step`), access and inputs (`access`), set-up (`setup`).
+// (`step`), access and inputs (`access`), set-up (`setup`), checkpoints (`snapshot`).
 mod access;
 mod diagnostics;
 mod integrate;
 mod neighbors;
 mod setup;
+mod snapshot;
 mod state;
 mod step;
 mod types;
 
 pub use setup::{estimate_time_step, estimate_time_step_with};
+pub use snapshot::{BondSnapshot, DemSnapshot, SphereSnapshot};
 pub use state::DemSystem;
 pub use types::{DemConfig, EnergyReport, RodInfo, StepStats};
