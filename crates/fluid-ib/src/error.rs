@@ -130,6 +130,19 @@ pub enum FluidError {
         /// Why it is rejected.
         reason: &'static str,
     },
+    /// A checkpoint does not belong to this solver (built from other inputs: grid, boundary
+    /// conditions, fluid, numerics): names what differs and both values.
+    #[error(
+        "snapshot does not match the solver: `{field}`: solver has {solver}, snapshot has {snapshot}"
+    )]
+    SnapshotMismatch {
+        /// What differs, e.g. `grid` or `u[0].len()`.
+        field: String,
+        /// The solver's value.
+        solver: String,
+        /// The snapshot's value.
+        snapshot: String,
+    },
 }
 
 /// Result alias for the fluid crate.

@@ -956,4 +956,57 @@ impl IbState {
     pub fn commit(&mut self, spheres: &[SphereKinematics]) {
         self.spheres = spheres.to_vec();
     }
+
+    /// The evolving immersed-body state of a checkpoint (`solver::snapshot`).
+    pub(crate) fn snapshot(&self) -> IbSnapshot {
+        IbSnapshot {
+            applied: self.applied_once,
+            spheres: self.spheres.clone(),
+            loads: self.loads.clone(),
+            static_loads: self.static_loads.clone(),
+        }
+    }
+
+    /// Undoes the rows of the last [`IbState::apply`] on `vel` and `kind` and forgets them, so
+    /// that the next `apply` rebuilds every row (the first step of a restore; the pressure
+    /// entries it touched stay recorded so that `apply_pressure` restores them).
+    pub(crate) fn forget_rows(
+        &mut self,
+        base: &[Stencil; 3],
+        vel: &mut [Stencil; 3],
+        kind: &mut [Vec<u8>; 3],
+    ) {
+        self.restore_rows(base, vel, kind);
+        self.rows = Rows::default();
+        self.applied_once = false;
+        self.applied_geometry.clear();
+    }
+
+    /// Installs the kinematics and loads of a checkpoint after the rows were rebuilt for them.
+    pub(crate) fn set_checkpoint_values(&mut self, snap: &IbSnapshot) {
+        self.spheres.clone_from(&snap.spheres);
+        self.loads.clone_from(&snap.loads);
+        if snap.static_loads.len() == self.static_loads.len() {
+            self.static_loads.clone_from(&snap.static_loads);
+        }
+    }
+
+    /// Number of static immersed bodies.
+    pub(crate) fn static_count(&self) -> usize {
+        self.statics.len()
+    }
+}
+
+/// The evolving state of the immersed spheres in a checkpoint: the kinematics of the last
+/// step (its operator rows are rebuilt from them) and the loads it computed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IbSnapshot {
+    /// Whether the rows were ever applied (false before the first step).
+    pub applied: bool,
+    /// Sphere kinematics of the last step.
+    pub spheres: Vec<SphereKinematics>,
+    /// Loads on the spheres of the last step.
+    pub loads: Vec<HydroLoad>,
+    /// Loads on the static bodies of the last step.
+    pub static_loads: Vec<HydroLoad>,
 }

@@ -62,9 +62,9 @@ pub mod stencil;
 pub use bc::{BoundaryConditions, FaceBc, InflowProfile, duct_flow_rate, duct_velocity};
 pub use error::{FluidError, Result};
 pub use grid::{BoxFace, Grid};
-pub use ib::{HydroLoad, SphereKinematics};
+pub use ib::{HydroLoad, IbSnapshot, SphereKinematics};
 pub use linsolve::{LinearSolver, SolveStats, SolverKind, SolverOptions, VelocityTolerance};
 pub use solver::{
-    FluidBuilder, FluidProperties, FluidSolver, Numerics, OuterCorrectors, PhaseSeconds,
-    PressureUpdate, SdfFn, SignedDistance, StepStats, TimeScheme,
+    FluidBuilder, FluidProperties, FluidSnapshot, FluidSolver, Numerics, OuterCorrectors,
+    PhaseSeconds, PressureUpdate, SdfFn, SignedDistance, StepStats, TimeScheme,
 };

@@ -160,6 +160,12 @@ pub trait LinearSolver: Send + Sync {
     fn update_local(&mut self, a: &Stencil, null: &Nullspace) -> Result<bool> {
         self.update(a, null).map(|()| true)
     }
+    /// True when [`LinearSolver::update_local`] may keep a setup built for an earlier operator
+    /// (a reused preconditioner): the setup then depends on the history of the operator, and a
+    /// checkpoint restart, which rebuilds it for the current one, agrees only to the tolerance.
+    fn may_keep_older_setup(&self) -> bool {
+        false
+    }
     /// Solves `a x = b` to relative residual `tol`, starting from `x`.
     fn solve(
         &mut self,
@@ -609,6 +615,14 @@ impl LinearSolver for Multigrid {
         } else {
             "multigrid V-cycle"
         }
+    }
+
+    fn may_keep_older_setup(&self) -> bool {
+        self.pcg
+            && self.reuse > 0
+            && !self.levels.is_empty()
+            && self.pockets.is_none()
+            && self.null.is_empty()
     }
 
     fn update_local(&mut self, a: &Stencil, null: &Nullspace) -> Result<bool> {

@@ -16,7 +16,8 @@
 //!
 //! Files: `config` (settings and reports), `setup` (the builder and the assembly), this file
 //! (the step: CFL, momentum, loads, projection, pressure update, outer iterations), `access`
-//! (accessors and field set-up), `probes` (loads, flow rate, point probes, energy).
+//! (accessors and field set-up), `probes` (loads, flow rate, point probes, energy),
+//! `snapshot` (checkpoint and bitwise restart).
 
 use crate::advection::{Padded, advection};
 use crate::bc::{BoundaryConditions, FaceBc};
@@ -35,8 +36,10 @@ mod access;
 mod config;
 mod probes;
 mod setup;
+mod snapshot;
 
 pub use setup::FluidBuilder;
+pub use snapshot::FluidSnapshot;
 
 use config::accumulate;
 pub use config::{
