@@ -104,7 +104,7 @@ fn default_lubrication() -> Option<Lubrication> {
 }
 
 /// What one coupling step did.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct StepReport {
     /// Coupling steps done (1-based index of this step).
     pub step: u64,
@@ -140,20 +140,50 @@ pub const BOUND_GROWTH: f64 = 1.2;
 /// Smallest velocity change, over the sphere's speed, that counts toward [`BOUND_STREAK`].
 pub const BOUND_SIGNIFICANT: f64 = 1e-2;
 
-/// One sphere's record for the large-interval bound check.
-#[derive(Debug, Clone, Copy, Default)]
-struct BoundWatch {
-    /// Velocity at the start of the last interval, and the fluid's force computed with it.
-    velocity: DVec3,
-    force: DVec3,
+/// One sphere's record for the large-interval bound check (part of a [`CouplerSnapshot`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct BoundWatch {
+    /// Velocity at the start of the last interval.
+    pub velocity: DVec3,
+    /// The fluid's force computed with `velocity`.
+    pub force: DVec3,
     /// Whether `velocity` and `force` hold a previous interval.
-    seen: bool,
+    pub seen: bool,
     /// Velocity change over the last interval.
-    change: DVec3,
+    pub change: DVec3,
     /// Consecutive alternating, growing, significant changes.
-    streak: u32,
+    pub streak: u32,
     /// Measured over assumed resistance, from the last two intervals (NaN if undefined).
-    ratio: f64,
+    pub ratio: f64,
+}
+
+/// The coupler's own evolving state between two coupling intervals (the sides' states are
+/// their own snapshots): what the next interval depends on, and the run's counters.
+///
+/// Stored: the interval count, the last interval's DEM step count (the next interval keeps it
+/// while it fits, `substep_count`), the momentum of the linearised loads still to be handed
+/// back to the fluid, the bound watcher of every sphere, the totals and the last loads.
+/// Rebuilt: the sphere list (read from the particle side), the resistances and lubrication
+/// loads (computed afresh at the start of every interval) and the time-step table (planned at
+/// restore for the next interval: [`Coupler::table`] after a restore is that plan, not the last
+/// interval's table).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CouplerSnapshot {
+    /// Settings of the saved coupler (checked).
+    pub config: CouplerConfig,
+    /// Coupling intervals done.
+    pub steps: u64,
+    /// DEM steps of the last interval.
+    pub substeps: u64,
+    /// Impulse of the linearised loads per sphere in the last interval (N s, ascending id),
+    /// returned to the fluid in the next one.
+    pub returned: Vec<DVec3>,
+    /// Bound watcher per sphere (ascending id).
+    pub watch: Vec<BoundWatch>,
+    /// Totals over the run ([`Coupler::totals`]).
+    pub totals: StepReport,
+    /// Loads handed to the particle side in the last interval (ascending id).
+    pub loads: Vec<LinearisedLoad>,
 }
 
 /// Drives a fluid side and a particle side together.
@@ -769,6 +799,87 @@ impl<F: FluidSide, P: ParticleSide> Coupler<F, P> {
                 });
             }
         }
+        Ok(())
+    }
+
+    /// The coupler's own state (the sides are saved by their own snapshots); take it between
+    /// coupling intervals.
+    pub fn snapshot_state(&self) -> CouplerSnapshot {
+        CouplerSnapshot {
+            config: self.config,
+            steps: self.steps,
+            substeps: self.substeps,
+            returned: self.returned.clone(),
+            watch: self.watch.clone(),
+            totals: self.totals,
+            loads: self.loads.clone(),
+        }
+    }
+
+    /// Installs a [`CouplerSnapshot`] after both sides were restored to the same saved
+    /// instant: re-reads the spheres and plans the next interval. A snapshot of another
+    /// configuration or sphere count is refused ([`CouplingError::InvalidParameter`] on
+    /// `checkpoint.coupler.*`), with the coupler unchanged.
+    pub fn restore_state(&mut self, snap: &CouplerSnapshot) -> Result<()> {
+        let bad = |field: &str, value: String, reason: String| CouplingError::InvalidParameter {
+            field: format!("checkpoint.coupler.{field}"),
+            value,
+            reason,
+        };
+        if snap.config != self.config {
+            return Err(bad(
+                "config",
+                format!("{:?}", snap.config),
+                format!("does not match the scenario's {:?}", self.config),
+            ));
+        }
+        let mut spheres = Vec::new();
+        self.particles.spheres(&mut spheres);
+        for (name, len) in [
+            ("returned", snap.returned.len()),
+            ("watch", snap.watch.len()),
+            ("loads", snap.loads.len()),
+        ] {
+            if len != 0 && len != spheres.len() {
+                return Err(bad(
+                    &format!("{name}.len()"),
+                    len.to_string(),
+                    format!("the particle side has {} spheres", spheres.len()),
+                ));
+            }
+        }
+        let dt = self.particles.dt();
+        if (self.fluid.time() - self.particles.time()).abs()
+            > 1e-9 * dt.max(self.fluid.time().abs())
+        {
+            return Err(bad(
+                "time",
+                format!(
+                    "fluid {} s, particles {} s",
+                    self.fluid.time(),
+                    self.particles.time()
+                ),
+                "restore both sides from the same checkpoint first".into(),
+            ));
+        }
+        let old = (
+            std::mem::replace(&mut self.spheres, spheres),
+            self.steps,
+            self.substeps,
+        );
+        self.steps = snap.steps;
+        self.substeps = snap.substeps;
+        match self.plan() {
+            Ok(t) => self.table = t,
+            Err(e) => {
+                (self.spheres, self.steps, self.substeps) = old;
+                return Err(e);
+            }
+        }
+        self.returned.clone_from(&snap.returned);
+        self.watch.clone_from(&snap.watch);
+        self.totals = snap.totals;
+        self.loads.clone_from(&snap.loads);
         Ok(())
     }
 

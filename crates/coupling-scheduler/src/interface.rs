@@ -4,6 +4,7 @@
 //! however it stores them.
 
 use glam::{DMat3, DVec3};
+use serde::{Deserialize, Serialize};
 
 use crate::lubrication::WallGap;
 
@@ -37,7 +38,7 @@ impl SphereState {
 }
 
 /// Hydrodynamic force and torque on one sphere (eq 4; torque about its centre).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Load {
     /// Force (N).
     pub force: DVec3,
@@ -47,7 +48,7 @@ pub struct Load {
 
 /// Self-resistance of a sphere: `F = −c_v v`, `T = −c_ω ω` for its own motion relative to the
 /// fluid (Stokes: `c_v = 6πμa`, `c_ω = 8πμa³`).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Resistance {
     /// Translational resistance c_v (kg/s).
     pub translational: f64,
@@ -71,7 +72,7 @@ impl Resistance {
 /// own velocity (DESIGN §1): `F(v) = force − (c_v I + K) (v − velocity)`, `T(ω) = torque −
 /// c_ω (ω − omega)`, `K` the lubrication corrections' `Σ c n nᵀ` ([`crate::lubrication`]).
 /// With zero resistances it is the held load of the strict scheme.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LinearisedLoad {
     /// Load at the linearisation point (N, N m), buoyancy correction included.
     pub load: Load,

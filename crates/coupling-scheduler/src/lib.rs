@@ -43,6 +43,7 @@
 //! ```
 
 pub mod adapters;
+pub mod checkpoint;
 pub mod coupler;
 pub mod error;
 pub mod interface;
@@ -54,7 +55,10 @@ pub mod scenario;
 pub mod schedule;
 pub mod setup;
 
-pub use coupler::{Coupler, CouplerConfig, FluidStep, ResistanceModel, Scheme, StepReport};
+pub use coupler::{
+    BoundWatch, Coupler, CouplerConfig, CouplerSnapshot, FluidStep, ResistanceModel, Scheme,
+    StepReport,
+};
 pub use error::{CouplingError, Result};
 pub use interface::{
     FluidSide, LinearisedLoad, Load, ParticleSide, Resistance, SideError, SphereState,
