@@ -29,7 +29,7 @@ fn coupler() -> Coupler<FluidIbSide, DemSide> {
         A,
     )];
     let free = [common::free(
-        DVec3::new(4.6e-6, 4.1e-6, 5.7e-6),
+        DVec3::new(4.6e-6, 4.1e-6, 5.51e-6),
         A,
         DVec3::new(0.0, 0.0, -2e-3),
     )];
