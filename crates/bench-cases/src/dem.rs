@@ -96,6 +96,7 @@ pub fn deck_config() -> DemConfig {
         wall_material: deck_contact_material(),
         contacts: true,
         max_speed: None,
+        pair_history: Default::default(),
     }
 }
 

@@ -20,16 +20,29 @@
 //! # History
 //!
 //! Each candidate pair carries its tangential history (the stored shear displacement), oriented
-//! from the pair's first member to its second; a pair that is not touching has zero history
-//! (LIGGGHTS: history is erased when a contact opens). Each sphere–wall candidate carries one
-//! history per touching wall feature. When the neighbour list is rebuilt, histories move to the
+//! from the pair's first member to its second. What happens when a pair's contact opens is
+//! [`PairHistory`] ([`ContactModel::set_pair_history`], [`crate::DemConfig::pair_history`]):
+//!
+//! * [`PairHistory::ClearOnSeparation`] (default, physical): a pair that is not touching at an
+//!   evaluation has zero history, so a re-contact starts from zero shear.
+//! * [`PairHistory::KeepUntilRebuild`] (LIGGGHTS 3.8.0 for sphere pairs, measured against it in
+//!   `tests/liggghts_recontact.rs`): a separated pair keeps its last history while it stays in
+//!   the neighbour list and resumes it if it touches again before the next rebuild; at a
+//!   rebuild only the pairs that touched at the last evaluation keep their history (a per-pair
+//!   touch flag written by the pair pass). Results then depend on when the list is rebuilt.
+//!
+//! Each sphere–wall candidate carries one history per touching wall feature, cleared when that
+//! contact opens in both modes (LIGGGHTS does the same for walls). When the neighbour list is
+//! rebuilt, the non-zero histories move to the
 //! new list by matching the unordered storage-index pair (a per-sphere CSR walk, no hashing), with
 //! the sign flipped when the pair's orientation changed; wall histories move by `(sphere, wall)`
 //! key. [`ContactModel::export_state`] / [`ContactModel::import_state`] write and read the
 //! complete state keyed by stable ids (pairs by `(lo id, hi id)` with the shear oriented from
 //! `lo` to `hi`; walls by `(sphere id, wall index, feature id)`), together with the neighbour
 //! list's build-time reference positions, so that a restarted run rebuilds the same list and
-//! continues bitwise identically.
+//! continues bitwise identically (with [`PairHistory::KeepUntilRebuild`] the kept histories of
+//! separated pairs are part of the state, and the touch flags are recomputed from the positions
+//! at the import, those of the saved run's last evaluation).
 //!
 //! # Determinism and parallelism
 //!
@@ -95,6 +108,23 @@ use pack::pack_rows;
 use plan::Plan;
 use rayon::prelude::*;
 use types::FeatureHistory;
+
+/// What a sphere pair's tangential history does when its contact opens (module docs,
+/// "History"). Sphere–wall histories are cleared when a wall contact opens in either mode.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PairHistory {
+    /// The physical default: the history is zeroed at the first evaluation at which the pair
+    /// does not touch, so a re-contact starts from zero shear.
+    #[default]
+    ClearOnSeparation,
+    /// LIGGGHTS 3.8.0's sphere–sphere behaviour (measured, `tests/liggghts_recontact.rs`): a
+    /// separated pair keeps its last history while it stays in the neighbour list and resumes
+    /// it on re-contact; a list rebuild keeps only the histories of the pairs that touched at
+    /// the last evaluation. Trajectories then depend on the rebuild schedule; use it to replay
+    /// LIGGGHTS runs.
+    KeepUntilRebuild,
+}
 
 /// Below this many spheres the single-thread fused path is used even in a multi-thread pool
 /// (the result is the same; only the speed differs).
@@ -167,6 +197,10 @@ pub struct ContactModel {
     built_ids: Vec<SphereId>,
     pending: Option<ContactState>,
     simd: SimdLevel,
+    pair_history: PairHistory,
+    /// With [`PairHistory::KeepUntilRebuild`]: per pair of the list, whether it touched at the
+    /// last evaluation (indexed like `shear`); empty otherwise.
+    touch: Vec<bool>,
 }
 
 /// The [`Ctx`] of a [`ContactModel`] for step `dt`, borrowing only the fields it reads (a macro,
@@ -234,6 +268,8 @@ impl ContactModel {
             built_ids: Vec::new(),
             pending: None,
             simd: SimdLevel::Auto,
+            pair_history: PairHistory::default(),
+            touch: Vec::new(),
         }
     }
 
@@ -312,6 +348,62 @@ impl ContactModel {
     /// changes the speed (and lets a test run the non-AVX2 path on an AVX2 machine).
     pub fn set_simd(&mut self, level: SimdLevel) {
         self.simd = level;
+    }
+
+    /// What a sphere pair's tangential history does when its contact opens (default
+    /// [`PairHistory::ClearOnSeparation`]).
+    pub fn pair_history(&self) -> PairHistory {
+        self.pair_history
+    }
+
+    /// Sets what a sphere pair's tangential history does when its contact opens. Switching to
+    /// [`PairHistory::ClearOnSeparation`] clears the kept histories of the pairs that did not
+    /// touch at the last evaluation; switching to [`PairHistory::KeepUntilRebuild`] keeps the
+    /// current (touching pairs') histories.
+    pub fn set_pair_history(&mut self, mode: PairHistory) {
+        if mode == self.pair_history {
+            return;
+        }
+        match mode {
+            PairHistory::ClearOnSeparation => {
+                self.clear_separated();
+                self.touch = Vec::new();
+            }
+            PairHistory::KeepUntilRebuild => {
+                self.touch = self.shear.iter().map(|&s| history::nonzero(s)).collect();
+            }
+        }
+        self.pair_history = mode;
+    }
+
+    /// True with [`PairHistory::KeepUntilRebuild`].
+    fn keeps(&self) -> bool {
+        self.pair_history == PairHistory::KeepUntilRebuild
+    }
+
+    /// Zeroes the history of every pair that did not touch at the last evaluation (kept
+    /// histories, [`PairHistory::KeepUntilRebuild`]).
+    fn clear_separated(&mut self) {
+        if self.touch.len() == self.shear.len() {
+            for (s, &t) in self.shear.iter_mut().zip(&self.touch) {
+                if !t {
+                    *s = DVec3::ZERO;
+                }
+            }
+        }
+    }
+
+    /// The touch flags split at the pair bounds `pb` like the shears (or as many empty
+    /// slices with [`PairHistory::ClearOnSeparation`]).
+    fn split_touch<'a>(touch: &'a mut [bool], pb: &[usize], keep: bool) -> Vec<&'a mut [bool]> {
+        if keep {
+            let n = *pb.last().unwrap_or(&0);
+            par::split_mut(&mut touch[..n], pb)
+        } else {
+            pb.windows(2)
+                .map(|_| -> &'a mut [bool] { &mut [] })
+                .collect()
+        }
     }
 
     /// Bonded pairs (ordered or not) excluded from contact. Takes effect at once (the neighbour
@@ -523,6 +615,8 @@ impl ContactModel {
         let nl = &self.neighbor;
         let plan = &self.plan;
         let mut pieces = par::split_mut(&mut self.shear[..n_pairs], &pb).into_iter();
+        let keep = self.pair_history == PairHistory::KeepUntilRebuild;
+        let mut touches = Self::split_touch(&mut self.touch, &pb, keep).into_iter();
         let mut tasks = Vec::with_capacity(plan.blocks());
         for (b, ((edge, head), stats)) in self
             .edge_buf
@@ -537,6 +631,11 @@ impl ContactModel {
             else {
                 break;
             };
+            let (Some(head_touch), Some(_), Some(edge_touch)) =
+                (touches.next(), touches.next(), touches.next())
+            else {
+                break;
+            };
             tasks.push(EdgeTask {
                 ctx,
                 nl,
@@ -546,6 +645,8 @@ impl ContactModel {
                 e1: plan.slot[b + 1],
                 head_shear,
                 edge_shear,
+                head_touch,
+                edge_touch,
                 head,
                 edge,
                 stats,
@@ -566,6 +667,8 @@ impl ContactModel {
         let wb: Vec<usize> = plan.slot.iter().map(|&s| ws[s] as usize).collect();
         let hist = par::split_mut(&mut self.wall_hist[..n_cand], &wb);
         let pieces = par::split_mut(&mut self.shear[..n_pairs], &pb);
+        let keep = self.pair_history == PairHistory::KeepUntilRebuild;
+        let touches = Self::split_touch(&mut self.touch, &pb, keep);
         let edge_buf = &self.edge_buf;
         let head_buf = &self.head_buf;
         let edge_stats = &self.edge_stats;
@@ -573,10 +676,11 @@ impl ContactModel {
             .into_iter()
             .skip(1)
             .step_by(3)
+            .zip(touches.into_iter().skip(1).step_by(3))
             .zip(hist)
             .zip(self.chunk_buf.iter_mut())
             .enumerate()
-            .map(|(b, ((shear, wall_hist), buf))| MainTask {
+            .map(|(b, (((shear, touch), wall_hist), buf))| MainTask {
                 ctx,
                 nl,
                 s0: plan.slot[b],
@@ -584,6 +688,7 @@ impl ContactModel {
                 layer: plan.layer[b],
                 s1: plan.slot[b + 1],
                 shear,
+                touch,
                 wall_hist,
                 buf,
                 earlier: &edge_buf[..b],
@@ -633,6 +738,10 @@ impl ContactModel {
     fn rebuild(&mut self, spheres: &Spheres, reference: Option<&[DVec3]>) {
         let n = spheres.len();
         let pending = self.pending.take();
+        if pending.is_none() && self.keeps() {
+            // Kept histories of pairs that did not touch at the last evaluation end here.
+            self.clear_separated();
+        }
         // Fast path: the old list's slots are the storage indices (the caller adopted the slot
         // order) and the sphere set is unchanged, so each old pair is (storage a, storage b)
         // with a < b and its history can be moved straight onto the new list by slot lookup.
@@ -687,6 +796,13 @@ impl ContactModel {
         }
         history::place_pairs(&self.neighbor, n, &carry.pairs, &mut self.shear);
         self.wall_hist = history::place_walls(&self.neighbor, n, carry.walls);
+        if self.keeps() {
+            // Only touching pairs' histories were carried: they count as touching until the
+            // next evaluation.
+            self.touch.clear();
+            self.touch
+                .extend(self.shear.iter().map(|&s| history::nonzero(s)));
+        }
     }
 
     /// Recomputes the per-pair constants from the packed rows (after a mass change).
@@ -749,6 +865,20 @@ impl ContactModel {
         let reference = state::reference_positions(state, spheres)?;
         self.pending = Some(state.clone());
         self.rebuild(spheres, Some(&reference));
+        if self.keeps() {
+            // A saved history of a pair that does not touch now (a kept one) was not touching
+            // at the saved run's last evaluation (at these positions) either.
+            let mut hit = vec![false; self.neighbor.pair_count()];
+            let (x, r) = (&spheres.position, &spheres.radius);
+            history::fill_pairs(&self.neighbor, &mut hit, |a, b| {
+                let dist2 = (x[a] - x[b]).length_squared();
+                let rsum = r[a] + r[b];
+                Some(dist2 < rsum * rsum && dist2 > 0.0)
+            });
+            for (t, h) in self.touch.iter_mut().zip(hit) {
+                *t &= h;
+            }
+        }
         // Verify that every saved history landed on a candidate.
         state::verify_installed(state, &self.export_state())
     }

@@ -58,6 +58,7 @@
 //!     wall_material: contact,
 //!     contacts: true,
 //!     max_speed: None,
+//!     pair_history: Default::default(),
 //! };
 //! let mut sys = DemSystem::new(config, vec![material], &[rod], &[])?;
 //! // A transverse tip load, held while the rod settles.
@@ -84,6 +85,7 @@ pub mod system;
 pub mod timestep;
 
 pub use bonds::{Bond, BondLoads, BondParams, BondState};
+pub use contacts::PairHistory;
 pub use error::{DemError, ForceChannel, Owner};
 pub use material::{BondBreakage, RodMaterial};
 pub use rod::{Centreline, FreeSphereSpec, RodSpec};

@@ -50,6 +50,7 @@ fn plate_config(dt: f64, gravity: DVec3) -> DemConfig {
         wall_material: contact(),
         contacts: true,
         max_speed: None,
+        pair_history: Default::default(),
     }
 }
 

@@ -58,6 +58,7 @@ fn pile(layers: usize) -> DemSystem {
         wall_material: material().contact,
         contacts: true,
         max_speed: None,
+        pair_history: Default::default(),
     };
     DemSystem::new(config, vec![material()], &rods, &[]).unwrap()
 }

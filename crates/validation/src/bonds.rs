@@ -128,6 +128,7 @@ pub fn config(dt: f64, gravity: DVec3, allow_unstable_dt: bool) -> DemConfig {
         wall_material: material(0.0).contact,
         contacts: false,
         max_speed: None,
+        pair_history: Default::default(),
     }
 }
 

@@ -50,6 +50,7 @@ pub fn dem(
         wall_material: contact(),
         contacts,
         max_speed: None,
+        pair_history: Default::default(),
     };
     DemSystem::new(config, materials, rods, free).unwrap()
 }

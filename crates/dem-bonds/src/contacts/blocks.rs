@@ -22,6 +22,10 @@ pub(crate) struct EdgeTask<'a> {
     pub(super) e1: usize,
     pub(super) head_shear: &'a mut [DVec3],
     pub(super) edge_shear: &'a mut [DVec3],
+    /// Touch flags of the head's and the layer's pairs (empty unless
+    /// [`super::PairHistory::KeepUntilRebuild`]).
+    pub(super) head_touch: &'a mut [bool],
+    pub(super) edge_touch: &'a mut [bool],
     pub(super) head: &'a mut ActiveBuf,
     pub(super) edge: &'a mut ActiveBuf,
     pub(super) stats: &'a mut ContactStats,
@@ -33,9 +37,21 @@ impl EdgeTask<'_> {
     pub(crate) fn run(self) {
         let ps = self.nl.pair_start();
         let mut stats = ContactStats::default();
-        for (s0, s1, shear, buf) in [
-            (self.h0, self.h1, self.head_shear, self.head),
-            (self.e0, self.e1, self.edge_shear, self.edge),
+        for (s0, s1, shear, touch, buf) in [
+            (
+                self.h0,
+                self.h1,
+                self.head_shear,
+                self.head_touch,
+                self.head,
+            ),
+            (
+                self.e0,
+                self.e1,
+                self.edge_shear,
+                self.edge_touch,
+                self.edge,
+            ),
         ] {
             let ratio = ChunkPass {
                 ctx: &self.ctx,
@@ -44,6 +60,7 @@ impl EdgeTask<'_> {
                 c1: s1,
                 p_base: ps[s0] as usize,
                 shear,
+                touch,
                 buf: &mut *buf,
                 sums: None,
             }
@@ -64,6 +81,9 @@ pub(crate) struct MainTask<'a> {
     pub(super) layer: usize,
     pub(super) s1: usize,
     pub(super) shear: &'a mut [DVec3],
+    /// Touch flags of the pairs of `shear` (empty unless
+    /// [`super::PairHistory::KeepUntilRebuild`]).
+    pub(super) touch: &'a mut [bool],
     pub(super) wall_hist: &'a mut [Vec<FeatureHistory>],
     pub(super) buf: &'a mut ActiveBuf,
     pub(super) earlier: &'a [ActiveBuf],
@@ -136,6 +156,7 @@ impl MainTask<'_> {
                 c1,
                 p_base,
                 shear: &mut *self.shear,
+                touch: &mut *self.touch,
                 buf: &mut *self.buf,
                 sums: Some((s0, s1, &mut *sum_f, &mut *sum_t)),
             }

@@ -38,11 +38,18 @@ impl ActiveBuf {
     }
 
     /// Collects the touching pairs of slots `s0..s1` (sphere_sphere's condition
-    /// `0 < |x_s − x_t|² < (r_s + r_t)²`) with their histories, and zeroes the histories of all
-    /// the slots' pairs (the kernel writes the touching ones back). `p_base` is the index of
-    /// the first pair of `shear`. (Always inlined into [`ChunkPass`].)
+    /// `0 < |x_s − x_t|² < (r_s + r_t)²`) with their histories. With `KEEP` false
+    /// ([`PairHistory::ClearOnSeparation`]) it zeroes the histories of all the slots' pairs
+    /// (the kernel writes the touching ones back) and `touch` is unused; with `KEEP`
+    /// ([`PairHistory::KeepUntilRebuild`]) the histories stay and `touch[p]` (indexed like
+    /// `shear`) records whether pair `p` touches. `p_base` is the index of the first pair of
+    /// `shear`. (Always inlined into [`ChunkPass`].)
+    ///
+    /// [`PairHistory::ClearOnSeparation`]: super::PairHistory::ClearOnSeparation
+    /// [`PairHistory::KeepUntilRebuild`]: super::PairHistory::KeepUntilRebuild
     #[inline(always)]
-    pub(super) fn collect(
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn collect<const KEEP: bool>(
         &mut self,
         rows: &[kernel::Sphere4],
         nl: &NeighborList,
@@ -50,11 +57,17 @@ impl ActiveBuf {
         s1: usize,
         p_base: usize,
         shear: &mut [DVec3],
+        touch: &mut [bool],
     ) {
         let ps = &nl.pair_start()[s0..=s1];
         let (q0, q1) = (ps[0] as usize, ps[s1 - s0] as usize);
         let pj = &nl.pair_second_slot()[q0..q1];
         let shear = &mut shear[q0 - p_base..q1 - p_base];
+        let touch: &mut [bool] = if KEEP {
+            &mut touch[q0 - p_base..q1 - p_base]
+        } else {
+            &mut []
+        };
         let act = &mut self.act;
         if act.len() < q1 - q0 {
             act.resize(q1 - q0, kernel::Active::default());
@@ -83,12 +96,17 @@ impl ActiveBuf {
                         hist: *h,
                     };
                 }
+                if KEEP {
+                    touch[p0 + i] = hit;
+                }
                 w += usize::from(hit);
             }
         }
-        // Non-touching pairs lose their history (LIGGGHTS); touching ones carry theirs in
-        // `act` and get the updated one back from the kernel.
-        shear.fill(DVec3::ZERO);
+        if !KEEP {
+            // Non-touching pairs lose their history; touching ones carry theirs in `act` and
+            // get the updated one back from the kernel.
+            shear.fill(DVec3::ZERO);
+        }
         self.len = w;
         if self.out.len() < w {
             self.out.resize(w, kernel::PairOut::default());
@@ -109,6 +127,9 @@ pub(super) struct ChunkPass<'a, 'c> {
     /// Index of the first pair of `shear`.
     pub(super) p_base: usize,
     pub(super) shear: &'a mut [DVec3],
+    /// Touch flags indexed like `shear` with [`super::PairHistory::KeepUntilRebuild`],
+    /// empty with [`super::PairHistory::ClearOnSeparation`].
+    pub(super) touch: &'a mut [bool],
     pub(super) buf: &'a mut ActiveBuf,
     /// First slot and end of the sums `sum_f`, `sum_t` to apply to.
     pub(super) sums: Option<(usize, usize, &'a mut [DVec3], &'a mut [DVec3])>,
@@ -137,10 +158,16 @@ impl pulp::WithSimd for ChunkPass<'_, '_> {
             c1,
             p_base,
             shear,
+            touch,
             buf,
             sums,
         } = self;
-        buf.collect(ctx.xr, nl, c0, c1, p_base, shear);
+        // One branch per chunk: the default mode compiles to the collect without touch flags.
+        if touch.is_empty() {
+            buf.collect::<false>(ctx.xr, nl, c0, c1, p_base, shear, touch);
+        } else {
+            buf.collect::<true>(ctx.xr, nl, c0, c1, p_base, shear, touch);
+        }
         let ratio = kernel::pair_batch(
             &ctx.sphere_data(),
             &ctx.pair_const[p_base..],

@@ -72,7 +72,7 @@ pub(super) fn lookup(map: &[(SphereId, u32)], id: SphereId) -> Option<u32> {
 
 /// True when a shear has a non-zero bit (a `-0.0` component counts: histories are moved as
 /// they are).
-fn nonzero(s: DVec3) -> bool {
+pub(super) fn nonzero(s: DVec3) -> bool {
     s.to_array().iter().any(|c| c.to_bits() != 0)
 }
 

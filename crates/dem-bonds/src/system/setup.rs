@@ -385,6 +385,7 @@ impl DemSystem {
             );
             let pairs: Vec<(SphereId, SphereId)> = bonds.iter().map(|b| (b.a, b.b)).collect();
             c.set_excluded_pairs(&pairs);
+            c.set_pair_history(config.pair_history);
             c
         });
         let n = spheres.len();

@@ -43,6 +43,11 @@ pub struct DemConfig {
     /// Speed bound of the stability check (m/s); default `0.5 r_min / Δt`.
     #[serde(default)]
     pub max_speed: Option<f64>,
+    /// Sphere-pair tangential history when a contact opens: cleared (default, physical) or
+    /// kept until the next neighbour-list rebuild as LIGGGHTS 3.8 does
+    /// ([`crate::contacts::PairHistory`]).
+    #[serde(default)]
+    pub pair_history: crate::contacts::PairHistory,
 }
 
 /// Energies of the system (J). Contact elastic energy is not included.

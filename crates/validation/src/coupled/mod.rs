@@ -117,6 +117,7 @@ fn one_sphere(
         wall_material: soft_contact(),
         contacts: false,
         max_speed: Some(1.0),
+        pair_history: Default::default(),
     };
     let sys = DemSystem::new(cfg, vec![mat], &[], &free).expect("valid DEM system");
     Coupler::new(FluidIbSide::new(solver, None), DemSide::new(sys), config).expect("valid coupler")

@@ -263,6 +263,7 @@ pub fn rod_in_shear(case: &RodShear) -> Result<Coupler<FluidIbSide, DemSide>, St
         wall_material: mat.contact,
         contacts: false,
         max_speed: Some(1.0),
+        pair_history: Default::default(),
     };
     let sys = DemSystem::new(cfg, vec![mat], &rods, &[]).map_err(|e| e.to_string())?;
     let config = match case.strict {

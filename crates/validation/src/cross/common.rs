@@ -168,6 +168,7 @@ pub fn beam_on_walls(
         wall_material: material.contact,
         contacts: true,
         max_speed: None,
+        pair_history: Default::default(),
     };
     DemSystem::new(config, vec![material], &rods, &[])
 }

@@ -115,6 +115,7 @@ pub fn build(friction: f64, rise: f64) -> Result<DemSystem, DemError> {
         wall_material: plane_contact(friction),
         contacts: true,
         max_speed: None,
+        pair_history: Default::default(),
     };
     DemSystem::new(config, vec![material(friction)], &rods, &[])
 }

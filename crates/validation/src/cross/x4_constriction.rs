@@ -114,6 +114,7 @@ fn system(rod: RodSpec, walls: Geometry) -> Result<DemSystem, DemError> {
         wall_material: contact(),
         contacts: true,
         max_speed: None,
+        pair_history: Default::default(),
     };
     DemSystem::new(config, vec![material()], &rods, &[])
 }

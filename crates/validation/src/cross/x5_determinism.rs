@@ -156,6 +156,7 @@ pub fn build() -> Result<DemSystem, DemError> {
         wall_material: material().contact,
         contacts: true,
         max_speed: None,
+        pair_history: Default::default(),
     };
     DemSystem::new(config, vec![material()], &rods, &[])
 }
