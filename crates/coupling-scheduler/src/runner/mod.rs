@@ -253,7 +253,7 @@ pub fn dem_inputs(l: &Loaded) -> Result<DemInputs, ScenarioError> {
         wall_material: s.wall_material.material(),
         contacts: true,
         max_speed: None,
-        pair_history: Default::default(),
+        pair_history: s.neighbour.pair_history,
     };
     Ok(DemInputs {
         config,

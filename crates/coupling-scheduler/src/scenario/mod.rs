@@ -241,11 +241,18 @@ pub struct TimeSpec {
 pub struct NeighbourSpec {
     /// Verlet skin as a fraction of the smallest sphere radius.
     pub skin_fraction: f64,
+    /// Sphere-pair tangential history when a contact opens (default `clear_on_separation`;
+    /// `keep_until_rebuild` replays LIGGGHTS 3.8, see [`dem_bonds::PairHistory`]).
+    #[serde(default)]
+    pub pair_history: dem_bonds::PairHistory,
 }
 
 impl Default for NeighbourSpec {
     fn default() -> Self {
-        Self { skin_fraction: 0.4 }
+        Self {
+            skin_fraction: 0.4,
+            pair_history: dem_bonds::PairHistory::default(),
+        }
     }
 }
 
@@ -477,5 +484,30 @@ mod tests {
             }
             other => panic!("expected a read error, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn neighbour_pair_history_defaults_to_clear_and_reaches_the_dem_config() {
+        use dem_bonds::PairHistory;
+        let l = parse(DEFAULT_NAME, DEFAULT_SCENARIO).expect("default parses");
+        assert_eq!(
+            l.scenario.neighbour.pair_history,
+            PairHistory::ClearOnSeparation
+        );
+        let with = |h: &str| {
+            DEFAULT_SCENARIO.replacen(
+                "    output:",
+                &format!("    neighbour: (skin_fraction: 0.4, pair_history: {h}),\n    output:"),
+                1,
+            )
+        };
+        let l = parse("keep", &with("keep_until_rebuild")).expect("keep parses");
+        assert_eq!(
+            l.scenario.neighbour.pair_history,
+            PairHistory::KeepUntilRebuild
+        );
+        let config = crate::runner::dem_inputs(&l).expect("dem inputs").config;
+        assert_eq!(config.pair_history, PairHistory::KeepUntilRebuild);
+        assert!(parse("bad", &with("forever")).is_err());
     }
 }
