@@ -10,6 +10,8 @@
 //! and touches again at step ~459. Three neighbour schedules, the only difference between the
 //! runs:
 //!
+//! Pair runs (`recontact.in`):
+//!
 //! * `once`: the list is built once (LIGGGHTS `neigh_modify once yes`, skin 5 mm; rodflow skin
 //!   5 mm never triggers): LIGGGHTS resumes the old history at the re-contact, and differs from
 //!   the other two runs from step 460 on.
@@ -21,8 +23,14 @@
 //!   (between the contacts) and 639 (during the second contact): LIGGGHTS's dump equals the
 //!   `every1` dump bitwise, so its rebuild drops the separated pair's history and carries the
 //!   touching one's.
+//!
+//! `wall`: one sphere bouncing on the plane z = 0 and touching it again (list built once):
+//! rodflow clears a wall history when the wall contact opens in both modes, and agrees with
+//! LIGGGHTS to round-off through the re-contact, so LIGGGHTS clears it too (a kept history
+//! would show as in the `once` pair run, orders of magnitude above round-off).
 
 use dem_bonds::{DemConfig, DemSystem, Fixity, FreeSphereSpec, PairHistory, RodMaterial};
+use geometry::{Geometry, Shape, Wall};
 use glam::DVec3;
 
 const RADIUS: f64 = 1e-3;
@@ -45,7 +53,8 @@ struct Frame {
     f: DVec3,
 }
 
-/// Parses a dump of `recontact.in` (`id x y z vx vy vz omegax omegay omegaz fx fy fz`, one atom).
+/// Parses a dump of `recontact.in` or `wall.in` (`id x y z vx vy vz omegax omegay omegaz fx fy
+/// fz`, one atom: sphere 2, or the wall run's sphere).
 fn parse(text: &str) -> Vec<Frame> {
     let lines: Vec<&str> = text.lines().collect();
     let mut out = Vec::new();
@@ -53,13 +62,14 @@ fn parse(text: &str) -> Vec<Frame> {
     for (i, l) in lines.iter().enumerate() {
         if l.starts_with("ITEM: TIMESTEP") {
             step = lines[i + 1].trim().parse().expect("time step");
+        } else if l.starts_with("ITEM: NUMBER OF ATOMS") {
+            assert_eq!(lines[i + 1].trim(), "1", "one atom per frame");
         } else if l.starts_with("ITEM: ATOMS") {
             let v: Vec<f64> = lines[i + 1]
                 .split_whitespace()
                 .map(|x| x.parse().expect("number"))
                 .collect();
             assert_eq!(v.len(), 13, "columns of {:?}", lines[i + 1]);
-            assert_eq!(v[0], 2.0, "the dump holds sphere 2 only");
             let at = |k: usize| DVec3::new(v[k], v[k + 1], v[k + 2]);
             out.push(Frame {
                 step,
@@ -77,6 +87,7 @@ fn parse(text: &str) -> Vec<Frame> {
 const ONCE: &str = include_str!("data/liggghts-recontact/once.dump");
 const EVERY1: &str = include_str!("data/liggghts-recontact/every1.dump");
 const CHECK: &str = include_str!("data/liggghts-recontact/check.dump");
+const WALL: &str = include_str!("data/liggghts-recontact/wall.dump");
 
 /// Largest relative deviations (x, v, ω, f) of a replay from the reference over all frames,
 /// and the steps at which rodflow rebuilt its neighbour list.
@@ -183,6 +194,82 @@ fn replay(frames: &[Frame], skin: f64, mode: PairHistory) -> Replay {
     out
 }
 
+/// Replays `wall.in` (one sphere on the plane z = 0, list never rebuilt) with `mode`.
+fn replay_wall(frames: &[Frame], mode: PairHistory) -> Replay {
+    let contact = contact_hertz::Material {
+        youngs_modulus: 5e6,
+        poisson_ratio: 0.45,
+        restitution: 0.3,
+        friction: 0.5,
+        rolling_friction: 0.1,
+    };
+    let material = RodMaterial {
+        bond_youngs_modulus: 5e6,
+        poisson_ratio: 0.45,
+        density: 2500.0,
+        bond_damping: 0.0,
+        contact,
+        breakage: None,
+    };
+    let floor = Wall::new(
+        "floor",
+        Shape::Plane {
+            point: DVec3::ZERO,
+            normal: DVec3::Z,
+        },
+    );
+    let config = DemConfig {
+        domain_min: DVec3::new(-0.02, -0.02, -0.001),
+        domain_max: DVec3::splat(0.02),
+        gravity: DVec3::new(0.0, 0.0, -9.81),
+        dt: 1e-5,
+        allow_unstable_dt: false,
+        skin: 5e-3,
+        walls: Geometry { walls: vec![floor] },
+        wall_material: contact,
+        contacts: true,
+        max_speed: None,
+        pair_history: mode,
+    };
+    let sphere = FreeSphereSpec {
+        material: 0,
+        radius: RADIUS,
+        position: DVec3::new(0.0003, 0.0001, 0.00103),
+        velocity: DVec3::new(0.02, -0.01, -0.04),
+        omega: DVec3::new(4.0, -6.0, 2.0),
+        fixity: Fixity::default(),
+    };
+    let mut sys = DemSystem::new(config, vec![material], &[], &[sphere]).expect("system");
+    let rel = |a: DVec3, b: DVec3| (a - b).length() / b.length().max(f64::MIN_POSITIVE);
+    let mut out = Replay {
+        dev: [0.0; 4],
+        dev_before: [0.0; 4],
+        rebuilds: Vec::new(),
+    };
+    let mut step = 0u64;
+    for fr in frames {
+        while step < fr.step {
+            let st = sys.step().expect("step");
+            step += 1;
+            if st.contacts.is_some_and(|c| c.rebuilt) {
+                out.rebuilds.push(step);
+            }
+        }
+        let s = sys.spheres();
+        let d = [
+            rel(s.position[0], fr.x),
+            rel(s.velocity[0], fr.v),
+            rel(s.omega[0], fr.w),
+            rel(s.force[0], fr.f),
+        ];
+        for (j, e) in d.into_iter().enumerate() {
+            out.dev[j] = out.dev[j].max(e);
+        }
+    }
+    assert_eq!(step, 700, "the reference run has 700 steps");
+    out
+}
+
 /// Prints and checks that a replay agrees with LIGGGHTS to round-off (all frames).
 fn assert_agrees(case: &str, r: &Replay) {
     let names = ["x", "v", "omega", "f"];
@@ -268,5 +355,22 @@ fn displacement_triggered_rebuilds_both_modes_match_liggghts() {
         let r = replay(&frames, 5.5e-5, mode);
         assert_eq!(r.rebuilds, vec![109, 386, 639], "LIGGGHTS: 3 builds");
         assert_agrees(&format!("check, {mode:?}"), &r);
+    }
+}
+
+/// A sphere that bounces on a plane and touches it again with the list never rebuilt: both
+/// modes clear the wall history when the wall contact opens, and agree with LIGGGHTS to
+/// round-off (first contact steps ~70–135, re-contact from ~375 on).
+#[test]
+fn wall_history_is_cleared_on_separation_in_both_modes_as_liggghts() {
+    let frames = parse(WALL);
+    assert_eq!(frames.len(), 71);
+    for mode in [
+        PairHistory::ClearOnSeparation,
+        PairHistory::KeepUntilRebuild,
+    ] {
+        let r = replay_wall(&frames, mode);
+        assert_eq!(r.rebuilds, Vec::<u64>::new(), "LIGGGHTS: 0 builds");
+        assert_agrees(&format!("wall, {mode:?}"), &r);
     }
 }

@@ -9,6 +9,7 @@
 #   check.dump   displacement-triggered rebuilds (skin 0.11 mm, `every 1 check yes`: a rebuild
 #                when sphere 2 has moved more than skin/2 = 55 um since the last build; builds at
 #                steps 109, 386 (between the contacts) and 639 (during the second contact)).
+#   wall.dump    one sphere bouncing on a plane and touching it again (wall.in; list built once).
 set -eu
 cd "$(dirname "$0")"
 run() {
@@ -17,3 +18,4 @@ run() {
 run 0.005 "once yes" once.dump
 run 0.005 "every 1 check no" every1.dump
 run 0.00011 "every 1 check yes" check.dump
+liggghts -in wall.in -log none -echo none
