@@ -64,9 +64,13 @@
 //! Sign conventions: `n̂` points from body j to body i (from the wall to the sphere);
 //! `v_rel = v_i − v_j`; [`ContactForce::force_i`] acts on i and `−force_i` on j;
 //! [`TangentialHistory::shear`] is oriented with `v_rel` (swap i and j ⇒ negate it).
-//! History lifetime is the caller's: LIGGGHTS zeroes the shear when a contact opens
-//! (`surfacesClose`), so drop or zero the history when [`ContactKinematics`] construction
-//! returns `None`. LIGGGHTS does not update the history during the set-up force evaluation
+//! History lifetime is the caller's. Zeroing it when a contact opens (drop or zero the history
+//! when [`ContactKinematics`] construction returns `None`) is the physical choice, and what
+//! LIGGGHTS 3.8.0 does for sphere–wall contacts; for sphere pairs LIGGGHTS keeps the last
+//! shear while the pair stays in its neighbour list and resumes it on re-contact, and a list
+//! rebuild keeps only the pairs that touched at the last evaluation (measured against the
+//! LIGGGHTS 3.8.0 binary in dem-bonds' `tests/liggghts_recontact.rs`; dem-bonds offers both as
+//! `PairHistory`). LIGGGHTS does not update the history during the set-up force evaluation
 //! before the first step: pass `dt = 0` there to reproduce it.
 //!
 //! # Mixing rule for unlike materials
