@@ -53,6 +53,7 @@ fn pile(mat: RodMaterial, layers: usize) -> DemSystem {
         gravity: DVec3::new(0.0, 0.0, -9.81),
         dt: 0.9 * report.limit,
         allow_unstable_dt: false,
+        pair_history: Default::default(),
         skin: 0.4 * R,
         walls: Geometry {
             walls: vec![Wall::new(
