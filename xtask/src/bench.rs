@@ -494,15 +494,127 @@ fn coupled() -> anyhow::Result<()> {
     )
 }
 
+/// Wall time of `steps` DEM steps of `sys`, recording a frame every `every` steps (and at the
+/// start) into `writer` when given; returns (seconds, writer statistics).
+fn dem_with_frames(
+    mut sys: dem_bonds::system::DemSystem,
+    steps: u64,
+    every: u64,
+    writer: Option<io_mcap::RunWriter>,
+) -> anyhow::Result<(f64, Option<io_mcap::WriteStats>)> {
+    use coupling_scheduler::runner::View;
+    let frame = |sys: &dem_bonds::system::DemSystem, w: &mut io_mcap::RunWriter| {
+        let view = View {
+            time: sys.time(),
+            intervals: 0,
+            dem: sys,
+            fluid: None,
+        };
+        w.frame(&crate::output::sphere_frame(sys))?;
+        w.rods(&crate::output::rod_scalars(&view))?;
+        anyhow::Ok(())
+    };
+    let mut writer = writer;
+    let t0 = std::time::Instant::now();
+    if let Some(w) = &mut writer {
+        frame(&sys, w)?;
+    }
+    let mut done = 0;
+    while done < steps {
+        let n = every.min(steps - done);
+        sys.advance(n)?;
+        done += n;
+        if let Some(w) = &mut writer {
+            frame(&sys, w)?;
+        }
+    }
+    let stats = writer.map(|w| w.finish()).transpose()?;
+    Ok((t0.elapsed().as_secs_f64(), stats))
+}
+
+/// `cargo xtask bench output`: the wall-time share of writing the run file at the default
+/// frame interval (100 frames per run; target < 5 %), for a DEM-only run of 1000 rods × 20
+/// spheres and for the default coupled run, each measured with and without the file in one
+/// process.
+fn output() -> anyhow::Result<()> {
+    let dir = std::env::temp_dir().join(format!("rodflow-bench-output-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let steps = 3000;
+    let every = steps / 100;
+    let sys = bench_cases::dem::rods_system(1000, 20)?;
+    let spheres = sys.spheres().len();
+    let (without, _) = dem_with_frames(sys.clone(), steps, every, None)?;
+    let meta = io_mcap::RunMetadata {
+        scenario_name: "rods-1000x20".to_string(),
+        code_version: crate::output::code_version(),
+        ..Default::default()
+    };
+    let c = sys.config();
+    let scene = io_mcap::StaticScene {
+        domain_min: c.domain_min,
+        domain_max: c.domain_max,
+        walls: c.walls.walls.clone(),
+    };
+    let path = dir.join("rods.mcap");
+    let options = io_mcap::WriterOptions {
+        end_time: Some(steps as f64 * sys.dt()),
+        ..Default::default()
+    };
+    let w = io_mcap::RunWriter::create(&path, &meta, &scene, options)?;
+    let (with, stats) = dem_with_frames(sys, steps, every, Some(w))?;
+    let stats = stats.expect("a writer was given");
+    println!(
+        "output bench: DEM-only, 1000 rods x 20 spheres ({spheres} spheres), {steps} steps, a frame every {every} steps ({} frames), {} threads",
+        steps / every + 1,
+        rayon::current_num_threads()
+    );
+    println!(
+        "  wall {without:.2} s without the file, {with:.2} s with it: writing share {:.1} % (target < 5 %); {:.1} MB, {:.2} s on the run's thread, {:.2} s in the background",
+        100.0 * (with - without) / with,
+        stats.bytes as f64 / 1e6,
+        stats.caller_seconds,
+        stats.writer_seconds
+    );
+    let scenario = dir.join("default.ron");
+    let mut walls = [0.0f64; 2];
+    for (k, mcap) in [false, true].into_iter().enumerate() {
+        let text = coupling_scheduler::scenario::DEFAULT_SCENARIO.replacen(
+            "mcap: true,",
+            &format!("mcap: {mcap},"),
+            1,
+        );
+        std::fs::write(&scenario, text)?;
+        let options = crate::run::RunOptions {
+            out: Some(dir.join(format!("default-{mcap}"))),
+            quiet: true,
+            force: true,
+            restart: None,
+        };
+        let s = crate::run::run_with(Some(&scenario), &options, &Default::default())?;
+        walls[k] = s.wall_seconds;
+    }
+    let f = std::fs::metadata(dir.join("default-true").join("run.mcap"))?.len();
+    println!(
+        "output bench: the default coupled run (scenarios/default.ron, 100 frames): wall {:.1} s without the file, {:.1} s with it: writing share {:.1} % (target < 5 %); run.mcap {:.1} MB",
+        walls[0],
+        walls[1],
+        100.0 * (walls[1] - walls[0]) / walls[1],
+        f as f64 / 1e6
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}
+
 /// Runs the named benchmark group.
 pub fn bench(root: &Path, what: &str) -> anyhow::Result<()> {
     match what {
         "dem" => dem(root),
         "fluid" => fluid(root),
         "coupled" => coupled(),
+        "output" => output(),
         "all" => dem(root)
             .and_then(|()| fluid(root))
             .and_then(|()| coupled()),
-        other => anyhow::bail!("unknown bench `{other}` (known: dem, fluid, coupled, all)"),
+        other => anyhow::bail!("unknown bench `{other}` (known: dem, fluid, coupled, output, all)"),
     }
 }

@@ -6,6 +6,8 @@
 
 pub mod anchors;
 pub mod bench;
+pub mod export;
+pub mod output;
 pub mod run;
 pub mod validate;
 

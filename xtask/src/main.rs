@@ -28,6 +28,13 @@ enum Cmd {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Overwrite an earlier run's results in the output directory.
+        #[arg(long)]
+        force: bool,
+        /// Resume from a checkpoint (`out/<name>/checkpoint-<step>.ckpt`) written by a run of
+        /// the same scenario file and code version.
+        #[arg(long)]
+        restart: Option<PathBuf>,
     },
     /// Parse and validate a scenario and print its time-step table, without running it.
     Check {
@@ -44,8 +51,30 @@ enum Cmd {
     },
     /// Benchmarks side by side with the peer codes when installed.
     Bench {
-        /// `dem` or `fluid`.
+        /// `dem`, `fluid`, `coupled`, `output` or `all`.
         what: String,
+    },
+    /// Write a run file's frames, fluid slices and walls as ParaView files (VTP, VTI, PVD).
+    ExportVtk {
+        /// The run file (`out/<name>/run.mcap`).
+        run: PathBuf,
+        /// Output directory (default: `vtk/` next to the run file).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Draw one frame of a run file (spheres, walls, fluid slice) as a PNG.
+    Render {
+        /// The run file (`out/<name>/run.mcap`).
+        run: PathBuf,
+        /// The picture to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Simulated time of the frame (s; the nearest frame is drawn; default: the last).
+        #[arg(long)]
+        time: Option<f64>,
+        /// Width in pixels.
+        #[arg(long, default_value_t = 1200)]
+        width: u32,
     },
 }
 
@@ -60,6 +89,8 @@ fn main() -> ExitCode {
             scenario,
             out,
             quiet,
+            force,
+            restart,
         } => {
             // A second signal while the run finishes its step is ignored (the first one's
             // summary is on its way); SIGKILL leaves the `running` summary.
@@ -70,7 +101,13 @@ fn main() -> ExitCode {
             }) {
                 eprintln!("warning: no SIGINT/SIGTERM handler ({e}); an interrupt loses the run");
             }
-            xtask::run::run_until(scenario.as_deref(), out, quiet, &STOP).map(|_| ())
+            let options = xtask::run::RunOptions {
+                out,
+                quiet,
+                force,
+                restart,
+            };
+            xtask::run::run_with(scenario.as_deref(), &options, &STOP).map(|_| ())
         }
         Cmd::Check { scenario } => xtask::run::check(scenario.as_deref()),
         Cmd::Validate { only } => match xtask::validate::run(&root, only.as_deref()) {
@@ -95,6 +132,13 @@ fn main() -> ExitCode {
             Err(e) => Err(e),
         },
         Cmd::Bench { what } => xtask::run::bench(&root, &what),
+        Cmd::ExportVtk { run, out } => xtask::export::export(&run, out),
+        Cmd::Render {
+            run,
+            out,
+            time,
+            width,
+        } => xtask::export::render(&run, &out, time, width),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -14,7 +14,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
-use coupling_scheduler::runner::{Run, Sample, Summary};
+use coupling_scheduler::checkpoint::Checkpoint;
+use coupling_scheduler::runner::{CoupledSample, Observer, Run, Sample, Summary, View};
 use coupling_scheduler::scenario;
 
 /// `cargo xtask check`: parse, validate, build, print the time-step table and the estimate.
@@ -111,10 +112,29 @@ fn sample_row(s: &Sample) -> String {
     )
 }
 
+/// How `cargo xtask run` runs: where it writes, what it may overwrite, what it resumes.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Output directory (default `out/<scenario name>`).
+    pub out: Option<PathBuf>,
+    /// No progress bar, no periodic progress lines.
+    pub quiet: bool,
+    /// Overwrite the results of an earlier run in the output directory.
+    pub force: bool,
+    /// Resume from this checkpoint (written by a run of the same scenario text and code).
+    pub restart: Option<PathBuf>,
+}
+
 /// `cargo xtask run`: runs the scenario, prints the tables, writes `summary.json` and returns
 /// the summary (an unstable stop is an error, after the summary is written).
 pub fn run(path: Option<&Path>, out: Option<PathBuf>, quiet: bool) -> anyhow::Result<Summary> {
-    run_until(path, out, quiet, &AtomicBool::new(false))
+    let options = RunOptions {
+        out,
+        quiet,
+        force: false,
+        restart: None,
+    };
+    run_with(path, &options, &AtomicBool::new(false))
 }
 
 /// [`run`] that stops after the current step once `stop` is set (the signal handler's flag):
@@ -125,15 +145,172 @@ pub fn run_until(
     quiet: bool,
     stop: &AtomicBool,
 ) -> anyhow::Result<Summary> {
+    let options = RunOptions {
+        out,
+        quiet,
+        force: false,
+        restart: None,
+    };
+    run_with(path, &options, stop)
+}
+
+/// The files of a run in its output directory.
+#[derive(Debug, Clone)]
+pub struct OutPaths {
+    /// The output directory.
+    pub dir: PathBuf,
+    /// `summary.json`.
+    pub summary: PathBuf,
+    /// `run.mcap` (when `output.mcap` is on).
+    pub mcap: PathBuf,
+}
+
+/// [`prepare_out`] plus the rule that a run never overwrites an earlier run's results silently:
+/// a directory already holding `summary.json` or `run.mcap` is refused unless `force`.
+pub fn prepare_run_out(dir: &Path, force: bool) -> anyhow::Result<OutPaths> {
+    let summary = prepare_out(dir)?;
+    let mcap = dir.join("run.mcap");
+    if mcap.exists() && !mcap.is_file() {
+        anyhow::bail!(
+            "run file path {} exists and is not a regular file",
+            mcap.display()
+        );
+    }
+    let earlier: Vec<String> = [&summary, &mcap]
+        .into_iter()
+        .filter(|p| p.exists())
+        .map(|p| {
+            p.file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    if !force && !earlier.is_empty() {
+        anyhow::bail!(
+            "output directory {} already holds an earlier run ({}): pass --force to overwrite it, or --out DIR",
+            dir.display(),
+            earlier.join(", ")
+        );
+    }
+    Ok(OutPaths {
+        dir: dir.to_path_buf(),
+        summary,
+        mcap,
+    })
+}
+
+/// What `cargo xtask run` shows on the console: the sample rows and the progress bar.
+struct Console<'a> {
+    bar: &'a indicatif::ProgressBar,
+    t0: std::time::Instant,
+    last_print: f64,
+}
+
+impl Console<'_> {
+    /// A row above the progress bar on a terminal, straight to stdout otherwise (indicatif
+    /// draws nothing, not even `println`, when its target is hidden).
+    fn emit(&self, row: &str) {
+        if self.bar.is_hidden() {
+            println!("{row}");
+        } else {
+            self.bar.println(row);
+        }
+    }
+}
+
+/// The run's observer: the console, and the run file when one is written.
+struct RunObserver<'a> {
+    console: Console<'a>,
+    recorder: Option<crate::output::Recorder>,
+    /// The output directory (checkpoints go there).
+    dir: PathBuf,
+    /// Checkpoints written.
+    checkpoints: Vec<PathBuf>,
+}
+
+impl Observer for RunObserver<'_> {
+    fn checkpoint(&mut self, ck: &Checkpoint) -> Result<(), String> {
+        let path = self
+            .dir
+            .join(format!("checkpoint-{:012}.ckpt", ck.header.dem_steps));
+        ck.write(&path).map_err(|e| e.to_string())?;
+        if let Some(r) = &mut self.recorder {
+            r.event(
+                ck.header.time,
+                ck.header.dem_steps,
+                "checkpoint",
+                &path.display().to_string(),
+            )?;
+        }
+        self.checkpoints.push(path);
+        Ok(())
+    }
+
+    fn start(&mut self, table: &coupling_scheduler::TimeStepTable) {
+        self.console
+            .emit(&format!("coupling time steps (start-up):\n{table}"));
+    }
+
+    fn sample(&mut self, s: &Sample) {
+        self.console.emit(&sample_row(s));
+        self.console.bar.set_position(s.steps);
+        self.console.bar.set_message(format!("t = {:.4} s", s.time));
+    }
+
+    fn coupled_sample(&mut self, s: &CoupledSample) {
+        let c = &mut self.console;
+        c.bar
+            .set_position((1000.0 * s.time / s.end).min(1000.0) as u64);
+        let wall = c.t0.elapsed().as_secs_f64();
+        let rate = s.intervals as f64 / wall.max(1e-9);
+        let eta = wall * (s.end - s.time).max(0.0) / s.time.max(1e-300);
+        c.bar.set_message(format!(
+            "t = {:.4e} / {:.4e} s, {rate:.2} intervals/s, ETA {eta:.0} s",
+            s.time, s.end
+        ));
+        if c.bar.is_hidden() && (wall - c.last_print >= 5.0 || s.time >= s.end) {
+            c.last_print = wall;
+            c.emit(&format!(
+                "t = {:.4e} / {:.4e} s  interval {:>5} ({:.2e} s, {} substeps)  rod centre ({:.2}, {:.2}, {:.2}) µm  {rate:.2} intervals/s  ETA {eta:.0} s",
+                s.time, s.end, s.intervals, s.interval, s.substeps,
+                s.centre_of_mass.x * 1e6, s.centre_of_mass.y * 1e6, s.centre_of_mass.z * 1e6
+            ));
+        }
+    }
+
+    fn frame(&mut self, view: &View<'_>) -> Result<(), String> {
+        match &mut self.recorder {
+            Some(r) => r.frame(view),
+            None => Ok(()),
+        }
+    }
+}
+
+/// [`run`] with every option ([`RunOptions`]) and the stop flag of [`run_until`].
+pub fn run_with(
+    path: Option<&Path>,
+    options: &RunOptions,
+    stop: &AtomicBool,
+) -> anyhow::Result<Summary> {
     let mut run = Run::new(scenario::load(path)?)?;
-    let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&run.loaded().scenario.name));
-    let file = prepare_out(&out_dir)?;
+    run.set_code_version(crate::output::code_version());
+    if let Some(ck) = &options.restart {
+        let checkpoint = Checkpoint::read(ck)?;
+        run.resume_from(checkpoint)
+            .with_context(|| format!("cannot resume from {}", ck.display()))?;
+    }
+    let out_dir = options
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&run.loaded().scenario.name));
+    let paths = prepare_run_out(&out_dir, options.force)?;
+    let file = paths.summary.clone();
     write_atomic(
         &file,
         serde_json::to_string_pretty(&running_summary(&run))?.as_bytes(),
     )?;
     let (l, sys) = (run.loaded(), run.system());
-    let end = l.scenario.time.end;
     println!("rodflow — scenario `{}` ({})", l.scenario.name, l.file);
     if !l.scenario.description.is_empty() {
         println!("  {}", l.scenario.description);
@@ -149,17 +326,30 @@ pub fn run_until(
     );
     print!("{}", run.timestep_table());
     println!("{}", run.estimate());
-    let l_has_flow = l.scenario.flow.is_some();
-    if l_has_flow {
+    if let Some(ck) = &options.restart {
+        println!(
+            "resuming from {} at t = {:.6e} s, DEM step {}",
+            ck.display(),
+            run.system().time(),
+            run.system().step_count()
+        );
+    }
+    let coupled = l.scenario.flow.is_some();
+    if coupled {
         println!(
             "coupled run: the DEM table above is the particle side; the coupling table follows"
         );
     }
+    let recorder = if l.scenario.output.mcap {
+        Some(crate::output::Recorder::create(&paths.mcap, &run)?)
+    } else {
+        None
+    };
 
-    let bar = if quiet {
+    let bar = if options.quiet {
         indicatif::ProgressBar::hidden()
     } else {
-        indicatif::ProgressBar::new(run.total_steps())
+        indicatif::ProgressBar::new(if coupled { 1000 } else { run.total_steps() })
     };
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -167,60 +357,56 @@ pub fn run_until(
         )
         .expect("static template"),
     );
-    // Sample rows go above the progress bar on a terminal, straight to stdout otherwise
-    // (indicatif draws nothing, not even `println`, when its target is hidden).
-    let emit = |row: &str| {
-        if bar.is_hidden() {
-            println!("{row}");
-        } else {
-            bar.println(row);
-        }
-    };
-    let summary = if l_has_flow {
-        bar.set_length(1000);
-        let t0 = std::time::Instant::now();
-        let mut last_print = 0.0f64;
-        let stopped = || stop.load(Ordering::Relaxed);
-        run.execute_coupled_until(
-            &stopped,
-            |t| emit(&format!("coupling time steps (start-up):\n{t}")),
-            |s| {
-            bar.set_position((1000.0 * s.time / s.end).min(1000.0) as u64);
-            let wall = t0.elapsed().as_secs_f64();
-            let rate = s.intervals as f64 / wall.max(1e-9);
-            let eta = wall * (s.end - s.time).max(0.0) / s.time.max(1e-300);
-            bar.set_message(format!(
-                "t = {:.4e} / {:.4e} s, {rate:.2} intervals/s, ETA {eta:.0} s",
-                s.time, s.end
-            ));
-            if bar.is_hidden() && (wall - last_print >= 5.0 || s.time >= s.end) {
-                last_print = wall;
-                emit(&format!(
-                    "t = {:.4e} / {:.4e} s  interval {:>5} ({:.2e} s, {} substeps)  rod centre ({:.2}, {:.2}, {:.2}) µm  {rate:.2} intervals/s  ETA {eta:.0} s",
-                    s.time, s.end, s.intervals, s.interval, s.substeps,
-                    s.centre_of_mass.x * 1e6, s.centre_of_mass.y * 1e6, s.centre_of_mass.z * 1e6
-                ));
-            }
+    let mut obs = RunObserver {
+        console: Console {
+            bar: &bar,
+            t0: std::time::Instant::now(),
+            last_print: 0.0,
         },
-        )?
+        recorder,
+        dir: paths.dir.clone(),
+        checkpoints: Vec::new(),
+    };
+    let stopped = || stop.load(Ordering::Relaxed);
+    let summary = if coupled {
+        run.execute_coupled_observed(&stopped, &mut obs)?
     } else {
-        emit(&format!(
+        obs.console.emit(&format!(
             "{:>10} {:>12} {:>12} {:>12} {:>9} {:>9} {:>12}",
             "t (s)", "E_kin (J)", "E_bond (J)", "E_total (J)", "contacts", "walls", "max v (m/s)"
         ));
-        let stopped = || stop.load(Ordering::Relaxed);
-        run.execute_until(&stopped, |s| {
-            emit(&sample_row(s));
-            bar.set_position(s.steps);
-            bar.set_message(format!("t = {:.4} / {end} s", s.time));
-        })
+        run.execute_observed(&stopped, &mut obs)
     };
     if let Some(why) = &summary.diagnosis {
         bar.abandon();
         eprintln!("run stopped: {why}");
     }
     bar.finish_and_clear();
+    let written = match obs.recorder.take() {
+        Some(r) => Some(r.finish(&summary)?),
+        None => None,
+    };
     write_atomic(&file, serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    print_summary(&summary);
+    println!("  written: {}", file.display());
+    if let Some(w) = &written {
+        println!("  written: {w}");
+    }
+    if let Some(last) = obs.checkpoints.last() {
+        println!(
+            "  written: {} checkpoint(s), the last {} (resume with --restart)",
+            obs.checkpoints.len(),
+            last.display()
+        );
+    }
+    if let Some(d) = &summary.diagnosis {
+        anyhow::bail!("run {}: {d}", summary.status);
+    }
+    Ok(summary)
+}
+
+/// Prints the end-of-run summary: status, per-rod table, coupled figures.
+fn print_summary(summary: &Summary) {
     println!(
         "summary ({}): t = {:.4} s in {} steps, {:.2} s wall, {:.3e} sphere-steps/s",
         summary.status,
@@ -262,11 +448,6 @@ pub fn run_until(
             c.pressure_drop, c.flow_rate, c.min_wall_gap, c.min_wall_gap_sphere
         );
     }
-    println!("  written: {}", file.display());
-    if let Some(d) = &summary.diagnosis {
-        anyhow::bail!("run {}: {d}", summary.status);
-    }
-    Ok(summary)
 }
 
 /// `cargo xtask bench dem|fluid`.

@@ -142,7 +142,7 @@ fn interrupt_run(
     )
     .expect("stale summary");
     let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(["run", "--quiet", "--out"])
+        .args(["run", "--quiet", "--force", "--out"])
         .arg(&out)
         .arg(scenario)
         .stdout(Stdio::null())

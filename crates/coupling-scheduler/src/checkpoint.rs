@@ -212,6 +212,28 @@ impl Checkpoint {
         c
     }
 
+    /// [`Checkpoint::of_coupler`] after refreshing the fluid's solver setups
+    /// ([`fluid_ib::FluidSolver::snapshot_for_restart`]): the run going on from here and a run
+    /// restored from the checkpoint continue bit for bit also with a reused multigrid
+    /// hierarchy. The refresh changes the going-on run at solver tolerance only.
+    pub fn of_coupler_for_restart(
+        coupler: &mut Coupler<FluidIbSide, DemSide>,
+        scenario_name: &str,
+        scenario_hash: u64,
+    ) -> Result<Self, CheckpointError> {
+        let fluid = coupler
+            .fluid_mut()
+            .solver_mut()
+            .snapshot_for_restart()
+            .map_err(|e| CheckpointError::Restore {
+                part: "fluid",
+                message: e.to_string(),
+            })?;
+        let mut c = Self::of_coupler(coupler, scenario_name, scenario_hash);
+        c.fluid = Some(fluid);
+        Ok(c)
+    }
+
     /// Restores the DEM state into `system`, built from the same scenario as the saved one.
     pub fn restore_dem(&self, system: &mut DemSystem) -> Result<(), CheckpointError> {
         system

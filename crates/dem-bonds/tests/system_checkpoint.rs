@@ -78,7 +78,7 @@ fn pile(mat: RodMaterial, layers: usize) -> DemSystem {
     let aniso: Vec<DMat3> = (0..ns)
         .map(|k| {
             let id = sys.spheres().id[k];
-            if id.is_multiple_of(7) {
+            if id % 7 == 0 {
                 DMat3::from_diagonal(DVec3::new(2e-5, 0.0, 1e-5))
             } else {
                 DMat3::ZERO

@@ -21,8 +21,8 @@ use crate::format::{
     FLUID_FIELDS, FORMAT_VERSION, FRAME_ID, FrameInfo, JSON_SCHEMA_EVENT, JSON_SCHEMA_FRAME_INFO,
     JSON_SCHEMA_RODS, JSON_SCHEMA_SLICE_INFO, MAX_EXACT_F64_INT, METADATA_NAME, RESERVED_KEYS,
     SCHEMA_EVENT, SCHEMA_FRAME_INFO, SCHEMA_RODS, SCHEMA_SLICE_INFO, SPHERE_FIELDS, SliceInfo,
-    TOPIC_EVENTS, TOPIC_FLUID, TOPIC_FLUID_INFO, TOPIC_FRAMES, TOPIC_RODS, TOPIC_SCENE, TOPIC_WALLS,
-    TOPIC_SPHERES, length_scale_for, log_time_ns, time_scale_for,
+    TOPIC_EVENTS, TOPIC_FLUID, TOPIC_FLUID_INFO, TOPIC_FRAMES, TOPIC_RODS, TOPIC_SCENE,
+    TOPIC_SPHERES, TOPIC_WALLS, length_scale_for, log_time_ns, time_scale_for,
 };
 use crate::model::{Event, FluidSlice, RodScalars, RunMetadata, SphereFrame, StaticScene};
 use crate::scene::{rod_entities, slice_pose, timestamp, walls_entity};

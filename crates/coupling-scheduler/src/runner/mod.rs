@@ -47,6 +47,7 @@ use serde::Serialize;
 
 use crate::Coupler;
 use crate::adapters::{DemSide, FluidIbSide};
+use crate::checkpoint::{Checkpoint, CheckpointError};
 use crate::error::CouplingError;
 use crate::scenario::{CentrelineSpec, DtSpec, Loaded, ScenarioError, fmt_num};
 
@@ -493,6 +494,10 @@ pub struct Run {
     loaded: Loaded,
     inputs: DemInputs,
     system: DemSystem,
+    /// Written into checkpoints and required of the one resumed from.
+    code_version: String,
+    /// A coupled checkpoint to restore once the coupler is built.
+    resume: Option<Checkpoint>,
 }
 
 impl Run {
@@ -514,7 +519,64 @@ impl Run {
             loaded,
             inputs,
             system,
+            code_version: crate::checkpoint::CODE_VERSION.to_string(),
+            resume: None,
         })
+    }
+
+    /// Sets the code version written into checkpoints and required of a resumed one (default
+    /// [`crate::checkpoint::CODE_VERSION`], the crate version; a front-end adds its git commit).
+    pub fn set_code_version(&mut self, version: impl Into<String>) {
+        self.code_version = version.into();
+    }
+
+    /// The code version of [`Run::set_code_version`].
+    pub fn code_version(&self) -> &str {
+        &self.code_version
+    }
+
+    /// The scenario hash written into checkpoints ([`crate::checkpoint::scenario_hash`] of the
+    /// scenario text).
+    pub fn scenario_hash(&self) -> u64 {
+        crate::checkpoint::scenario_hash(&self.loaded.text)
+    }
+
+    /// Resumes from `checkpoint`: refused unless it was written by a run of this very scenario
+    /// text and code version; a DEM-only checkpoint is restored into the system at once, a
+    /// coupled one when the coupled run builds its coupler. The run then continues bit for bit
+    /// as the run that wrote the checkpoint did (DEM, fluid and coupler state; see
+    /// [`crate::checkpoint`]).
+    pub fn resume_from(&mut self, checkpoint: Checkpoint) -> Result<(), CheckpointError> {
+        checkpoint.check_compatible(self.scenario_hash(), &self.code_version)?;
+        let coupled = self.loaded.scenario.flow.is_some();
+        match (
+            coupled,
+            checkpoint.fluid.is_some() && checkpoint.coupler.is_some(),
+        ) {
+            (false, false) => checkpoint.restore_dem(&mut self.system),
+            (true, true) => {
+                self.resume = Some(checkpoint);
+                Ok(())
+            }
+            (c, _) => Err(CheckpointError::Restore {
+                part: if c { "coupler" } else { "dem" },
+                message: format!(
+                    "the checkpoint is of a {} run, the scenario is {}",
+                    if c { "DEM-only" } else { "coupled" },
+                    if c { "coupled" } else { "DEM-only" }
+                ),
+            }),
+        }
+    }
+
+    /// A DEM-only checkpoint of the current state.
+    fn dem_checkpoint(&self) -> Checkpoint {
+        let c = Checkpoint::of_dem(
+            &self.system,
+            &self.loaded.scenario.name,
+            self.scenario_hash(),
+        );
+        with_version(c, &self.code_version)
     }
 
     /// The loaded scenario.
@@ -585,9 +647,15 @@ impl Run {
         } else {
             total_steps.div_ceil(out.frames as u64).max(1)
         };
+        let ck_steps = if out.checkpoint_every == 0 {
+            u64::MAX
+        } else {
+            out.checkpoint_every
+        };
         let t0 = Instant::now();
         let mut status = ("completed".to_string(), None);
         let mut framed = None;
+        let hash = self.scenario_hash();
         let frame = |sys: &DemSystem, framed: &mut Option<u64>, obs: &mut dyn Observer| {
             if out.frames == 0 || *framed == Some(sys.step_count()) {
                 return Ok(());
@@ -614,7 +682,8 @@ impl Run {
                     break 'run;
                 }
                 let to_frame = frame_steps - sys.step_count() % frame_steps;
-                let piece = left.min(STOP_CHECK_STEPS).min(to_frame);
+                let to_ck = ck_steps - sys.step_count() % ck_steps;
+                let piece = left.min(STOP_CHECK_STEPS).min(to_frame).min(to_ck);
                 let r = sys.advance(piece);
                 let failed = r.is_err();
                 result = Some(r);
@@ -624,6 +693,13 @@ impl Run {
                 left -= piece;
                 if sys.step_count() % frame_steps == 0 {
                     if let Err(e) = frame(sys, &mut framed, obs) {
+                        status = output_failed(&e);
+                        break 'run;
+                    }
+                }
+                if sys.step_count() % ck_steps == 0 && sys.step_count() < total_steps {
+                    let ck = Checkpoint::of_dem(sys, &self.loaded.scenario.name, hash);
+                    if let Err(e) = obs.checkpoint(&with_version(ck, &self.code_version)) {
                         status = output_failed(&e);
                         break 'run;
                     }
@@ -682,6 +758,11 @@ impl Run {
                 status = output_failed(&e);
             }
         }
+        if status.0 == "completed" || status.0 == "interrupted" {
+            if let Err(e) = obs.checkpoint(&self.dem_checkpoint()) {
+                status = output_failed(&e);
+            }
+        }
         self.summary(status, t0.elapsed().as_secs_f64(), None)
     }
 
@@ -713,6 +794,12 @@ impl Run {
         summary.flag_non_finite();
         summary
     }
+}
+
+/// `checkpoint` with its header's code version set to `version`.
+fn with_version(mut checkpoint: Checkpoint, version: &str) -> Checkpoint {
+    checkpoint.header.code_version = version.to_string();
+    checkpoint
 }
 
 /// The observer's view of a coupler between intervals.
@@ -860,10 +947,25 @@ impl Run {
         let mut c = flow
             .build(self.system.clone(), &walls)
             .map_err(|e| locate_coupling_error(&self.loaded, e))?;
+        if let Some(ck) = self.resume.take() {
+            ck.restore_coupler(&mut c).map_err(|e| {
+                self.loaded
+                    .invalid("restart", "(checkpoint)", e.to_string())
+            })?;
+        }
         let startup_table = c.table().to_string();
         obs.start(c.table());
         let end = self.loaded.scenario.time.end;
-        let mut clock = FrameClock::new(end, self.loaded.scenario.output.frames);
+        let out = self.loaded.scenario.output;
+        let mut clock = FrameClock::new(end, out.frames);
+        let (name, hash) = (self.loaded.scenario.name.clone(), self.scenario_hash());
+        let ck_every = out.checkpoint_every;
+        let mut ck_done = c.particles().system().step_count() / ck_every.max(1);
+        let checkpoint = |c: &mut Coupler<FluidIbSide, DemSide>, obs: &mut dyn Observer| {
+            let ck =
+                Checkpoint::of_coupler_for_restart(c, &name, hash).map_err(|e| e.to_string())?;
+            obs.checkpoint(&with_version(ck, &self.code_version))
+        };
         let mut output_error = None;
         let mut framed = None;
         if clock.due(c.time()) {
@@ -874,33 +976,52 @@ impl Run {
         }
         let t0 = Instant::now();
         let mut status = ("completed".to_string(), None);
-        let r = if output_error.is_some() {
-            Ok(())
-        } else {
-            c.run_until(end, |c, r| {
-                let s = c.spheres();
-                let com = s.iter().map(|s| s.position).sum::<DVec3>() / s.len().max(1) as f64;
-                obs.coupled_sample(&CoupledSample {
-                    time: r.time,
-                    end,
-                    intervals: r.step,
-                    interval: r.interval,
-                    substeps: r.substeps,
-                    centre_of_mass: com,
-                    max_speed: s.iter().map(|s| s.velocity.length()).fold(0.0, f64::max),
-                });
-                if clock.due(c.time()) {
-                    framed = Some(c.steps());
-                    if let Err(e) = obs.frame(&coupled_view(c)) {
-                        output_error = Some(e);
-                        return false;
-                    }
+        let mut r = Ok(());
+        while output_error.is_none() && c.time() < end * (1.0 - 1e-12) {
+            let rep = match c.step() {
+                Ok(rep) => rep,
+                Err(e) => {
+                    r = Err(e);
+                    break;
                 }
-                !stop()
-            })
-        };
+            };
+            let s = c.spheres();
+            let com = s.iter().map(|s| s.position).sum::<DVec3>() / s.len().max(1) as f64;
+            obs.coupled_sample(&CoupledSample {
+                time: rep.time,
+                end,
+                intervals: rep.step,
+                interval: rep.interval,
+                substeps: rep.substeps,
+                centre_of_mass: com,
+                max_speed: s.iter().map(|s| s.velocity.length()).fold(0.0, f64::max),
+            });
+            if clock.due(c.time()) {
+                framed = Some(c.steps());
+                if let Err(e) = obs.frame(&coupled_view(&c)) {
+                    output_error = Some(e);
+                    break;
+                }
+            }
+            let k = c.particles().system().step_count() / ck_every.max(1);
+            if ck_every > 0 && k > ck_done && c.time() < end * (1.0 - 1e-12) {
+                ck_done = k;
+                if let Err(e) = checkpoint(&mut c, obs) {
+                    output_error = Some(e);
+                    break;
+                }
+            }
+            if stop() {
+                break;
+            }
+        }
         if !clock.off() && framed != Some(c.steps()) && output_error.is_none() {
             if let Err(e) = obs.frame(&coupled_view(&c)) {
+                output_error = Some(e);
+            }
+        }
+        if r.is_ok() && output_error.is_none() {
+            if let Err(e) = checkpoint(&mut c, obs) {
                 output_error = Some(e);
             }
         }

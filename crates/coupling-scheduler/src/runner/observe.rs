@@ -10,6 +10,7 @@ use dem_bonds::system::DemSystem;
 use fluid_ib::FluidSolver;
 
 use super::{CoupledSample, Sample};
+use crate::checkpoint::Checkpoint;
 use crate::schedule::TimeStepTable;
 
 /// The state at an output instant.
@@ -38,6 +39,11 @@ pub trait Observer {
     /// A frame: the state at an output instant (the start, every `end / output.frames` of
     /// simulated time, and the end).
     fn frame(&mut self, _view: &View<'_>) -> Result<(), String> {
+        Ok(())
+    }
+    /// A checkpoint (`output.checkpoint_every`, and at the end of a run that completed or was
+    /// interrupted); an `Err` ends the run as for [`Observer::frame`].
+    fn checkpoint(&mut self, _checkpoint: &Checkpoint) -> Result<(), String> {
         Ok(())
     }
 }

@@ -120,6 +120,27 @@ impl FluidSolver {
             || self.psolve.may_keep_older_setup())
     }
 
+    /// Rebuilds every linear solver's setup from its current operator, as
+    /// [`FluidSolver::restore`] does (a multigrid hierarchy kept from an older operator is
+    /// replaced). Results then differ from a run without the refresh at solver tolerance only.
+    pub fn refresh_solver_setups(&mut self) -> Result<()> {
+        let no_null = Nullspace::default();
+        for c in 0..3 {
+            self.vsolve[c].update(&self.vel[c], &no_null)?;
+        }
+        self.psolve.update(&self.pst, &self.pnull)
+    }
+
+    /// [`FluidSolver::refresh_solver_setups`], then [`FluidSolver::snapshot`]: a run that goes
+    /// on from here and a run restored from this snapshot have the same setups, so the restart
+    /// is bitwise for every solver kind ([`FluidSnapshot::bitwise`] is true).
+    pub fn snapshot_for_restart(&mut self) -> Result<FluidSnapshot> {
+        self.refresh_solver_setups()?;
+        let mut s = self.snapshot();
+        s.bitwise = true;
+        Ok(s)
+    }
+
     /// The complete evolving state (module docs of `solver::snapshot`); take it between steps.
     pub fn snapshot(&self) -> FluidSnapshot {
         FluidSnapshot {
@@ -270,11 +291,6 @@ impl FluidSolver {
         self.hier_shift = snap.hier_shift;
 
         // Solver setups for the restored operators.
-        let no_null = Nullspace::default();
-        for c in 0..3 {
-            self.vsolve[c].update(&self.vel[c], &no_null)?;
-        }
-        self.psolve.update(&self.pst, &self.pnull)?;
-        Ok(())
+        self.refresh_solver_setups()
     }
 }
