@@ -495,13 +495,14 @@ fn coupled() -> anyhow::Result<()> {
 }
 
 /// Wall time of `steps` DEM steps of `sys`, recording a frame every `every` steps (and at the
-/// start) into `writer` when given; returns (seconds, writer statistics).
+/// start) into `writer` when given; returns the wall seconds and, with a writer, its statistics
+/// and the seconds the run's thread spent recording (conversion, hand-over, closing).
 fn dem_with_frames(
     mut sys: dem_bonds::system::DemSystem,
     steps: u64,
     every: u64,
     writer: Option<io_mcap::RunWriter>,
-) -> anyhow::Result<(f64, Option<io_mcap::WriteStats>)> {
+) -> anyhow::Result<(f64, Option<(io_mcap::WriteStats, f64)>)> {
     use coupling_scheduler::runner::View;
     let frame = |sys: &dem_bonds::system::DemSystem, w: &mut io_mcap::RunWriter| {
         let view = View {
@@ -516,20 +517,27 @@ fn dem_with_frames(
     };
     let mut writer = writer;
     let t0 = std::time::Instant::now();
-    if let Some(w) = &mut writer {
-        frame(&sys, w)?;
-    }
+    let mut recording = 0.0;
+    let mut record = |sys: &dem_bonds::system::DemSystem, w: &mut Option<io_mcap::RunWriter>| {
+        if let Some(w) = w {
+            let t = std::time::Instant::now();
+            frame(sys, w)?;
+            recording += t.elapsed().as_secs_f64();
+        }
+        anyhow::Ok(())
+    };
+    record(&sys, &mut writer)?;
     let mut done = 0;
     while done < steps {
         let n = every.min(steps - done);
         sys.advance(n)?;
         done += n;
-        if let Some(w) = &mut writer {
-            frame(&sys, w)?;
-        }
+        record(&sys, &mut writer)?;
     }
+    let t = std::time::Instant::now();
     let stats = writer.map(|w| w.finish()).transpose()?;
-    Ok((t0.elapsed().as_secs_f64(), stats))
+    recording += t.elapsed().as_secs_f64();
+    Ok((t0.elapsed().as_secs_f64(), stats.map(|s| (s, recording))))
 }
 
 /// `cargo xtask bench output`: the wall-time share of writing the run file at the default
@@ -539,11 +547,10 @@ fn dem_with_frames(
 fn output() -> anyhow::Result<()> {
     let dir = std::env::temp_dir().join(format!("rodflow-bench-output-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
-    let steps = 3000;
+    let steps = 10_000;
     let every = steps / 100;
     let sys = bench_cases::dem::rods_system(1000, 20)?;
     let spheres = sys.spheres().len();
-    let (without, _) = dem_with_frames(sys.clone(), steps, every, None)?;
     let meta = io_mcap::RunMetadata {
         scenario_name: "rods-1000x20".to_string(),
         code_version: crate::output::code_version(),
@@ -556,24 +563,42 @@ fn output() -> anyhow::Result<()> {
         walls: c.walls.walls.clone(),
     };
     let path = dir.join("rods.mcap");
-    let options = io_mcap::WriterOptions {
-        end_time: Some(steps as f64 * sys.dt()),
-        ..Default::default()
-    };
-    let w = io_mcap::RunWriter::create(&path, &meta, &scene, options)?;
-    let (with, stats) = dem_with_frames(sys, steps, every, Some(w))?;
-    let stats = stats.expect("a writer was given");
+    // Without, with, with, without: the smallest wall time of each (the machine's own drift
+    // between runs is several per cent).
+    let (mut without, mut with) = (f64::INFINITY, f64::INFINITY);
+    let mut last = None;
+    for file in [false, true, true, false] {
+        let writer = if file {
+            let options = io_mcap::WriterOptions {
+                end_time: Some(steps as f64 * sys.dt()),
+                ..Default::default()
+            };
+            Some(io_mcap::RunWriter::create(&path, &meta, &scene, options)?)
+        } else {
+            None
+        };
+        let (wall, stats) = dem_with_frames(sys.clone(), steps, every, writer)?;
+        if file {
+            with = with.min(wall);
+            last = stats;
+        } else {
+            without = without.min(wall);
+        }
+    }
+    let (stats, recording) = last.expect("a writer was given");
     println!(
-        "output bench: DEM-only, 1000 rods x 20 spheres ({spheres} spheres), {steps} steps, a frame every {every} steps ({} frames), {} threads",
+        "output bench: DEM-only, 1000 rods x 20 spheres ({spheres} spheres), {steps} steps, a frame every {every} steps ({} frames), {} threads, best of 2 runs each",
         steps / every + 1,
         rayon::current_num_threads()
     );
     println!(
-        "  wall {without:.2} s without the file, {with:.2} s with it: writing share {:.1} % (target < 5 %); {:.1} MB, {:.2} s on the run's thread, {:.2} s in the background",
+        "  wall {without:.2} s without the file, {with:.2} s with it: writing share {:.1} % (target < 5 %); {:.1} MB; {:.2} s on the run's thread ({:.2} s in the writer's calls), {:.2} s in the background: CPU share {:.1} % of the wall time",
         100.0 * (with - without) / with,
         stats.bytes as f64 / 1e6,
+        recording,
         stats.caller_seconds,
-        stats.writer_seconds
+        stats.writer_seconds,
+        100.0 * (recording + stats.writer_seconds) / with
     );
     let scenario = dir.join("default.ron");
     let mut walls = [0.0f64; 2];

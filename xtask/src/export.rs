@@ -51,15 +51,17 @@ pub fn export(run: &Path, out: Option<PathBuf>) -> anyhow::Result<()> {
         e.total_bytes() as f64 / 1e6,
         dir.display()
     );
-    for f in e.files.iter().filter(|f| {
-        f.path.extension().is_some_and(|x| x == "pvd") || f.path.to_string_lossy().contains("walls")
-    }) {
-        println!(
-            "  {} ({} points, {} cells)",
-            f.path.display(),
-            f.points,
-            f.cells
-        );
+    for f in &e.files {
+        if f.path.extension().is_some_and(|x| x == "pvd") {
+            println!("  {} ({} time steps)", f.path.display(), f.points);
+        } else if f.path.to_string_lossy().contains("walls") {
+            println!(
+                "  {} ({} points, {} triangles)",
+                f.path.display(),
+                f.points,
+                f.cells
+            );
+        }
     }
     println!(
         "open in ParaView: {name}_spheres.pvd (Glyph: Sphere, scale array radius, factor 2), {name}_fluid.pvd, {name}_walls.vtp"

@@ -52,7 +52,9 @@ fn layer(origin: f64, h: f64, n: usize, at: f64) -> usize {
 
 /// The plane slice of the fluid normal to `axis` through the cell layer nearest to `at`
 /// (default: the domain's mid-plane), on the cell centres: velocity (the average of each
-/// component's two faces), speed and pressure; NaN in cells inside static walls.
+/// component's two faces), speed and pressure; NaN in the cells that take no part in the flow
+/// ([`FluidSolver::cell_is_fluid`]: inside static walls, and inside an immersed sphere once the
+/// solver has placed it).
 pub fn fluid_slice(s: &FluidSolver, axis: usize, at: Option<f64>) -> FluidSlice {
     let g = s.grid();
     let n = g.cells;
@@ -148,6 +150,8 @@ pub struct Recorder {
     slice_axis: usize,
     slice_at: Option<f64>,
     frames: u64,
+    /// Seconds spent in [`Recorder::frame`] on the run's thread (conversion and hand-over).
+    seconds: f64,
 }
 
 impl Recorder {
@@ -198,11 +202,20 @@ impl Recorder {
             slice_axis: sc.output.slice_axis,
             slice_at: sc.output.slice_at,
             frames: 0,
+            seconds: 0.0,
         })
     }
 
     /// Records one frame: spheres and bonds, the fluid slice (coupled runs), the scalars.
     pub fn frame(&mut self, view: &View<'_>) -> Result<(), String> {
+        let t0 = std::time::Instant::now();
+        let r = self.record(view);
+        self.seconds += t0.elapsed().as_secs_f64();
+        r
+    }
+
+    /// [`Recorder::frame`] without the clock.
+    fn record(&mut self, view: &View<'_>) -> Result<(), String> {
         let w = &mut self.writer;
         w.frame(&sphere_frame(view.dem))
             .map_err(|e| e.to_string())?;
@@ -240,11 +253,11 @@ impl Recorder {
         })?;
         let stats = self.writer.finish()?;
         Ok(format!(
-            "{} ({} frames, {:.1} MB; writing took {:.2} s on the run's thread, {:.2} s in the background)",
+            "{} ({} frames, {:.1} MB; recording took {:.2} s on the run's thread, {:.2} s in the background)",
             self.path.display(),
             self.frames,
             stats.bytes as f64 / 1e6,
-            stats.caller_seconds,
+            self.seconds,
             stats.writer_seconds
         ))
     }

@@ -227,14 +227,18 @@ struct RunObserver<'a> {
     dir: PathBuf,
     /// Checkpoints written.
     checkpoints: Vec<PathBuf>,
+    /// Seconds spent writing them.
+    checkpoint_seconds: f64,
 }
 
 impl Observer for RunObserver<'_> {
     fn checkpoint(&mut self, ck: &Checkpoint) -> Result<(), String> {
+        let t0 = std::time::Instant::now();
         let path = self
             .dir
             .join(format!("checkpoint-{:012}.ckpt", ck.header.dem_steps));
         ck.write(&path).map_err(|e| e.to_string())?;
+        self.checkpoint_seconds += t0.elapsed().as_secs_f64();
         if let Some(r) = &mut self.recorder {
             r.event(
                 ck.header.time,
@@ -366,6 +370,7 @@ pub fn run_with(
         recorder,
         dir: paths.dir.clone(),
         checkpoints: Vec::new(),
+        checkpoint_seconds: 0.0,
     };
     let stopped = || stop.load(Ordering::Relaxed);
     let summary = if coupled {
@@ -394,8 +399,9 @@ pub fn run_with(
     }
     if let Some(last) = obs.checkpoints.last() {
         println!(
-            "  written: {} checkpoint(s), the last {} (resume with --restart)",
+            "  written: {} checkpoint(s) in {:.2} s, the last {} (resume with --restart)",
             obs.checkpoints.len(),
+            obs.checkpoint_seconds,
             last.display()
         );
     }

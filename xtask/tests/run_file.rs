@@ -97,7 +97,68 @@ fn a_dem_run_writes_its_frames_scalars_events_and_scenario() {
     let ev = r.events();
     assert_eq!(ev.first().map(|e| e.kind.as_str()), Some("started"));
     assert_eq!(ev.last().map(|e| e.kind.as_str()), Some("completed"));
+    python_decodes(&out.join("run.mcap"), &r);
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The official Python `mcap` reader with Foxglove's protobuf schemas decodes every message of
+/// a real run's file, with the message counts the Rust reader finds; skipped (with a message)
+/// where the packages are missing, unless `RODFLOW_REQUIRE_PYTHON_MCAP=1`.
+fn python_decodes(file: &Path, r: &RunReader) {
+    let script = r#"
+import json, sys
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+counts, spheres = {}, 0
+with open(sys.argv[1], "rb") as f:
+    reader = make_reader(f, decoder_factories=[DecoderFactory()])
+    for schema, channel, message in reader.iter_messages():
+        counts[channel.topic] = counts.get(channel.topic, 0) + 1
+        if channel.topic == "/scene":
+            spheres = sum(len(e.spheres) for e in SceneUpdate.FromString(message.data).entities)
+    for schema, channel, message, decoded in reader.iter_decoded_messages(topics=["/spheres"]):
+        last = decoded
+print(json.dumps({"counts": counts, "scene_spheres": spheres, "cloud_points": len(last.data) // last.point_stride}))
+"#;
+    let out = Command::new("python3")
+        .arg("-c")
+        .arg(script)
+        .arg(file)
+        .output();
+    let ok = matches!(&out, Ok(o) if o.status.success());
+    if !ok {
+        let why = match &out {
+            Ok(o) => String::from_utf8_lossy(&o.stderr).into_owned(),
+            Err(e) => e.to_string(),
+        };
+        if std::env::var("RODFLOW_REQUIRE_PYTHON_MCAP").as_deref() == Ok("1") {
+            panic!("the Python mcap reader failed on {}: {why}", file.display());
+        }
+        println!("SKIPPED: the Python mcap check ({why})");
+        return;
+    }
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.expect("ran").stdout).expect("the script prints JSON");
+    for c in r.channels() {
+        assert_eq!(
+            v["counts"][&c.topic].as_u64(),
+            Some(c.message_count),
+            "{}: messages decoded by Python vs the Rust reader: {v}",
+            c.topic
+        );
+    }
+    let n = r.frames().last().expect("frames").len() as u64;
+    assert_eq!(
+        v["scene_spheres"].as_u64(),
+        Some(n),
+        "spheres in the last SceneUpdate: {v}"
+    );
+    assert_eq!(
+        v["cloud_points"].as_u64(),
+        Some(n),
+        "points in the last PointCloud: {v}"
+    );
 }
 
 #[test]

@@ -185,7 +185,13 @@ fn interrupt_run(
         use std::io::Read;
         let _ = e.read_to_string(&mut err);
     }
-    let v = read_summary(&out);
+    let mut v = read_summary(&out);
+    // What the run file says: whether it was closed (summary section present) and its last
+    // event.
+    if let Ok(r) = io_mcap::RunReader::open(out.join("run.mcap")) {
+        v["run_file_closed"] = serde_json::json!(!r.truncated());
+        v["run_file_last_event"] = serde_json::json!(r.events().last().map(|e| e.kind.clone()));
+    }
     let _ = std::fs::remove_dir_all(d);
     (status, v, err)
 }
@@ -214,6 +220,14 @@ fn sigterm_and_sigint_end_the_run_with_an_interrupted_summary() {
         assert!(
             err.contains("interrupted"),
             "{signal}: stderr says so: {err}"
+        );
+        assert_eq!(
+            v["run_file_closed"], true,
+            "{signal}: run.mcap closed properly (summary and index): {v}"
+        );
+        assert_eq!(
+            v["run_file_last_event"], "interrupted",
+            "{signal}: the run file's last event: {v}"
         );
     }
 }

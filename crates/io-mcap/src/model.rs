@@ -90,7 +90,8 @@ pub struct FluidSlice {
     pub cell_size: [f64; 2],
     /// Cells along the two in-plane axes.
     pub dims: [usize; 2],
-    /// Fluid velocity at the cell centres (m/s); NaN in solid cells.
+    /// Fluid velocity at the cell centres (m/s); NaN in solid cells (walls, and the cells an
+    /// immersed sphere covers where the solver takes them out of the flow).
     pub velocity: Vec<DVec3>,
     /// Fluid speed |u| (m/s); NaN in solid cells.
     pub speed: Vec<f64>,

@@ -34,7 +34,9 @@ pub struct WriterOptions {
     /// playback). `None`: taken from `RunMetadata::extra["end_time"]` (parsed as `f64`, s), and
     /// if that is absent too the time scale is 1 (log time = simulated time).
     pub end_time: Option<f64>,
-    /// zstd compression level of the chunks (0 = zstd's default, 3).
+    /// zstd compression level of the chunks (default 1: for a 20 000-sphere frame, 26 ms of
+    /// encoding and compression against 34 ms at zstd's own default 3, for 9 % more bytes;
+    /// 0 = zstd's default).
     pub compression_level: u32,
     /// How many items (frames, slices, …) may wait for the background thread before the
     /// caller's call blocks.
@@ -45,7 +47,7 @@ impl Default for WriterOptions {
     fn default() -> Self {
         Self {
             end_time: None,
-            compression_level: 0,
+            compression_level: 1,
             queue_depth: 8,
         }
     }

@@ -84,7 +84,8 @@ impl FluidSolver {
         &self.p
     }
 
-    /// True where cell `idx` takes part in the flow (not inside a static wall).
+    /// True where cell `idx` takes part in the pressure solve: not inside a static wall, and not
+    /// a cell the immersed spheres have cut off from the flow (the pressure operator's active set).
     pub fn cell_is_fluid(&self, idx: usize) -> bool {
         self.pst.active[idx]
     }
