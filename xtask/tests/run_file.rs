@@ -119,7 +119,8 @@ with open(sys.argv[1], "rb") as f:
             spheres = sum(len(e.spheres) for e in SceneUpdate.FromString(message.data).entities)
     for schema, channel, message, decoded in reader.iter_decoded_messages(topics=["/spheres"]):
         last = decoded
-print(json.dumps({"counts": counts, "scene_spheres": spheres, "cloud_points": len(last.data) // last.point_stride}))
+    topics = sorted(c.topic for c in reader.get_summary().channels.values())
+print(json.dumps({"counts": counts, "topics": topics, "scene_spheres": spheres, "cloud_points": len(last.data) // last.point_stride}))
 "#;
     let out = Command::new("python3")
         .arg("-c")
@@ -140,10 +141,23 @@ print(json.dumps({"counts": counts, "scene_spheres": spheres, "cloud_points": le
     }
     let v: serde_json::Value =
         serde_json::from_slice(&out.expect("ran").stdout).expect("the script prints JSON");
+    let topics: Vec<&str> = v["topics"]
+        .as_array()
+        .expect("the script lists the channels")
+        .iter()
+        .filter_map(|t| t.as_str())
+        .collect();
     for c in r.channels() {
+        assert!(
+            topics.contains(&c.topic.as_str()),
+            "{}: a channel of the Rust reader missing from the Python reader's summary {topics:?}",
+            c.topic
+        );
+        // A channel without messages (the fluid slice of a DEM-only run) is in the summary
+        // but never iterated.
         assert_eq!(
-            v["counts"][&c.topic].as_u64(),
-            Some(c.message_count),
+            v["counts"][&c.topic].as_u64().unwrap_or(0),
+            c.message_count,
             "{}: messages decoded by Python vs the Rust reader: {v}",
             c.topic
         );
