@@ -236,6 +236,7 @@ fn fluid(root: &Path) -> anyhow::Result<()> {
     }
 
     pore(&rates)?;
+    pore_4x()?;
 
     let mc = fb::MicrochannelConfig::issue();
     println!(
@@ -328,6 +329,43 @@ fn pore(cavity_rates: &[f64]) -> anyhow::Result<()> {
         100.0 * (median[2] / median[3] - 1.0),
         median[2] / median[0],
         median[3] / median[1]
+    );
+    Ok(())
+}
+
+/// Fluid bench 1c (issue #13): the pore channel at ~4× the cells
+/// ([`bench_cases::fluid::PoreConfig::issue_4x`]), without and with the spheres, 1 and 2
+/// threads, one round (a step costs ~5× the 192k-cell one).
+fn pore_4x() -> anyhow::Result<()> {
+    use bench_cases::fluid as fb;
+    let base = fb::PoreConfig::issue_4x(0);
+    println!(
+        "fluid bench 1c: the pore channel at h = {:.4} µm, {} warm-up + {} timed steps, one round",
+        base.spacing * 1e6,
+        base.warmup_steps,
+        base.steps
+    );
+    let mut rates = Vec::new();
+    for (spheres, threads) in [(0usize, 1usize), (6, 1), (0, 2), (6, 2)] {
+        let f = fb::run_pore(&fb::PoreConfig::issue_4x(spheres), threads)?;
+        println!(
+            "  {spheres} spheres, {threads} thread(s): {:.4e} cell-steps/s; {} cells, Δt {:.2e} s (νΔt/h² {:.0}); {:.0} B/cell; iterations per solve: velocity {:.2}, pressure {:.2}",
+            f.cell_steps_per_second,
+            f.cells,
+            f.dt,
+            f.viscous_number,
+            f.bytes_per_cell,
+            f.velocity_iterations,
+            f.pressure_iterations
+        );
+        rates.push(f.cell_steps_per_second);
+    }
+    println!(
+        "  moving-sphere overhead: {:+.1} % (1 thread), {:+.1} % (2 threads); 2-thread speed-up: {:.2}× static, {:.2}× with spheres",
+        100.0 * (rates[0] / rates[1] - 1.0),
+        100.0 * (rates[2] / rates[3] - 1.0),
+        rates[2] / rates[0],
+        rates[3] / rates[1]
     );
     Ok(())
 }

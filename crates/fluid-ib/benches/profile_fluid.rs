@@ -3,7 +3,7 @@
 //! (`RODFLOW_N` cells per edge, default 64; `RODFLOW_STEPS`, default 100) and prints the
 //! [`bench_cases::fluid::CavityFigures`]; `RODFLOW_CASE=channel` runs the issue's
 //! microchannel to steady state; `RODFLOW_CASE=pore` the pore channel of issue #13
-//! (`RODFLOW_SPHERES`, default 6; `RODFLOW_STEPS` timed steps, default 20). `RODFLOW_THREADS` (default 1) sizes the rayon pool;
+//! (`RODFLOW_SPHERES`, default 6; `RODFLOW_STEPS` timed steps, default 20; `RODFLOW_H` the spacing, default 0.5e-6, 0.3125e-6 for the 4× case). `RODFLOW_THREADS` (default 1) sizes the rayon pool;
 //! `RODFLOW_FOAM=<case>/0.1/U` also prints the centreline agreement with icoFoam.
 
 use bench_cases::fluid::{
@@ -25,6 +25,7 @@ fn env<T: std::str::FromStr>(name: &str, default: T) -> T {
 fn solver_env(o: &mut SolverOptions) {
     o.pressure_tolerance = env("RODFLOW_PTOL", o.pressure_tolerance);
     o.velocity_tolerance = env("RODFLOW_VTOL", o.velocity_tolerance);
+    o.velocity_change_tolerance = env("RODFLOW_VCHANGE", o.velocity_change_tolerance);
     o.smoothing_sweeps = env("RODFLOW_SWEEPS", o.smoothing_sweeps);
     o.coarse_max_unknowns = env("RODFLOW_COARSE", o.coarse_max_unknowns);
     if env("RODFLOW_VTOL_SCALE", "momentum".to_string()) == "component" {
@@ -93,6 +94,7 @@ fn pore_steps() {
 /// `RODFLOW_CASE=pore`: the pore channel's figures and phase split.
 fn pore(threads: usize) {
     let mut cfg = PoreConfig::issue(env("RODFLOW_SPHERES", 6));
+    cfg.spacing = env("RODFLOW_H", cfg.spacing);
     cfg.steps = env("RODFLOW_STEPS", cfg.steps);
     cfg.warmup_steps = env("RODFLOW_WARMUP", cfg.warmup_steps);
     solver_env(&mut cfg.solvers);

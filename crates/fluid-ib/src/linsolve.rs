@@ -56,6 +56,19 @@ pub struct SolverOptions {
     /// What `velocity_tolerance` is relative to.
     #[serde(default)]
     pub velocity_tolerance_scale: VelocityTolerance,
+    /// Tolerance of the momentum solves relative to the step's change (issue #13): a solve
+    /// also stops once `‖b_c − A_c u_c‖₂ ≤ velocity_change_tolerance · ‖b − A uⁿ‖₂`, the
+    /// residual of the old velocity over the three components (what the step changes, in
+    /// the operator's norm), whichever of this and `velocity_tolerance` is reached first.
+    /// The residual left by a step is then at most this fraction of the step's change (the
+    /// error in the velocity can be larger, by up to the operator's condition number for
+    /// smooth error); at a steady state the change vanishes and `velocity_tolerance` governs
+    /// alone. 0 (the default) turns it off. Measured (issue #13): 1e-5 cuts the pore
+    /// channel's momentum iterations by a third, and moves the validation figures by up to a
+    /// few 1e-6 relative (the steady force balance of C4 from 1e-8 to 2.5e-7), so it is an
+    /// option for runs that accept that, not the default.
+    #[serde(default = "change_default")]
+    pub velocity_change_tolerance: f64,
     /// Initial guess of the momentum solves: the velocity extrapolated from the last two
     /// steps plus the last step's projection correction `u*ⁿ − uⁿ` (the predicted velocity
     /// differs from the projected one by `τ∇δp`, which changes little from step to step);
@@ -83,6 +96,10 @@ fn reuse_default() -> usize {
     8
 }
 
+fn change_default() -> f64 {
+    0.0
+}
+
 impl Default for SolverOptions {
     fn default() -> Self {
         Self {
@@ -91,6 +108,7 @@ impl Default for SolverOptions {
             direct_max_unknowns: 40_000,
             velocity_tolerance: 1e-8,
             velocity_tolerance_scale: VelocityTolerance::Momentum,
+            velocity_change_tolerance: change_default(),
             pressure_tolerance: 1e-8,
             velocity_guess_projection: true,
             max_iterations: 200,
@@ -119,6 +137,14 @@ impl SolverOptions {
                     reason: "must be in (0, 1)",
                 });
             }
+        }
+        let c = self.velocity_change_tolerance;
+        if !(c.is_finite() && (0.0..1.0).contains(&c)) {
+            return Err(FluidError::InvalidParameter {
+                field: "solver.velocity_change_tolerance",
+                value: format!("{c:e}"),
+                reason: "must be in [0, 1) (0 turns it off)",
+            });
         }
         for (f, v) in [
             ("solver.max_iterations", self.max_iterations),
@@ -552,8 +578,7 @@ impl Multigrid {
             coarse.solve_in_place(&mut lev.x);
             return;
         }
-        lev.x.iter_mut().for_each(|v| *v = 0.0);
-        lev.a.smooth(&lev.b, &mut lev.x, sweeps, false);
+        lev.a.smooth_from_zero(&lev.b, &mut lev.x, sweeps);
         lev.a
             .residual_restrict(&lev.b, &lev.x, rest[0].a.dims, &mut rest[0].b);
         Self::cycle(rest, coarse, sweeps);
@@ -561,14 +586,19 @@ impl Multigrid {
         lev.a.smooth(&lev.b, &mut lev.x, sweeps, true);
     }
 
-    /// One V-cycle on the finest level improving `x` for `a x = b`.
-    fn vcycle(&mut self, a: &Stencil, b: &[f64], x: &mut [f64]) {
+    /// One V-cycle on the finest level improving `x` for `a x = b` (`from_zero`: from
+    /// `x = 0`, whatever `x` holds on entry).
+    fn vcycle(&mut self, a: &Stencil, b: &[f64], x: &mut [f64], from_zero: bool) {
         if self.levels.is_empty() {
             x.copy_from_slice(b);
             self.coarse.solve_in_place(x);
             return;
         }
-        a.smooth(b, x, self.sweeps, false);
+        if from_zero {
+            a.smooth_from_zero(b, x, self.sweeps);
+        } else {
+            a.smooth(b, x, self.sweeps, false);
+        }
         let cd = self.levels[0].a.dims;
         a.residual_restrict(b, x, cd, &mut self.levels[0].b);
         Self::cycle(&mut self.levels, &mut self.coarse, self.sweeps);
@@ -584,10 +614,10 @@ impl Multigrid {
     /// keeps the per-component constants the V-cycle and the pinned solves add from
     /// accumulating in `p` and `x`); a connected operator keeps the cost it had.
     fn precondition(&mut self, a: &Stencil, r: &[f64], z: &mut [f64], first: bool) {
-        z.iter_mut().for_each(|v| *v = 0.0);
         match self.pockets.take() {
-            None => self.vcycle(a, r, z),
+            None => self.vcycle(a, r, z, true),
             Some(mut pk) => {
+                z.iter_mut().for_each(|v| *v = 0.0);
                 if pk.has_main {
                     // The pockets are not linked to the other unknowns: with their residual
                     // zeroed the V-cycle acts on the other components only (its values on
@@ -595,7 +625,7 @@ impl Multigrid {
                     let mut rm = std::mem::take(&mut self.rm);
                     rm.copy_from_slice(r);
                     pk.zero(&mut rm);
-                    self.vcycle(a, &rm, z);
+                    self.vcycle(a, &rm, z, true);
                     self.rm = rm;
                 }
                 pk.solve(r, z);
@@ -740,7 +770,7 @@ impl LinearSolver for Multigrid {
                 while it < max_iter && res > tol {
                     it += 1;
                     if self.pockets.as_ref().is_none_or(|p| p.has_main) {
-                        self.vcycle(a, &bb, x);
+                        self.vcycle(a, &bb, x, false);
                     }
                     if let Some(pk) = &self.pockets {
                         pk.restore(x);

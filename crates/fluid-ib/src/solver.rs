@@ -98,6 +98,9 @@ pub struct FluidSolver {
     star_prev: [Vec<f64>; 3],
     /// True when `star_prev` belongs to the last step.
     has_star: bool,
+    /// Scratch of the step-change residual (`SolverOptions::velocity_change_tolerance`):
+    /// the old velocity with the new fixed values, and its residual.
+    work: [Vec<f64>; 2],
     pub(crate) rhs: [Vec<f64>; 3],
     pub(crate) p: Vec<f64>,
     dp: Vec<f64>,
@@ -542,17 +545,50 @@ impl FluidSolver {
     }
 
     /// Relative tolerances of the u, v, w solves (against each component's own right-hand
-    /// side) that realise [`SolverOptions::velocity_tolerance_scale`].
-    fn velocity_tolerances(&self) -> [f64; 3] {
+    /// side) that realise [`SolverOptions::velocity_tolerance_scale`] and
+    /// [`SolverOptions::velocity_change_tolerance`] (the looser of the two).
+    fn velocity_tolerances(&mut self) -> [f64; 3] {
         let tol = self.num.solvers.velocity_tolerance;
-        match self.num.solvers.velocity_tolerance_scale {
-            VelocityTolerance::PerComponent => [tol; 3],
+        let n = [0, 1, 2].map(|c| norm(&self.rhs[c]));
+        let mut abs = match self.num.solvers.velocity_tolerance_scale {
+            VelocityTolerance::PerComponent => n.map(|nc| tol * nc),
             VelocityTolerance::Momentum => {
-                let n = [0, 1, 2].map(|c| norm(&self.rhs[c]));
                 let all = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-                n.map(|nc| if nc > 0.0 { tol * all / nc } else { tol })
+                [tol * all; 3]
+            }
+        };
+        let change_tol = self.num.solvers.velocity_change_tolerance;
+        if change_tol > 0.0 {
+            let change = self.step_change_norm();
+            for a in &mut abs {
+                *a = a.max(change_tol * change);
             }
         }
+        [0, 1, 2].map(|c| if n[c] > 0.0 { abs[c] / n[c] } else { tol })
+    }
+
+    /// `‖b − A uⁿ‖₂` over the three momentum components: the residual of the old velocity
+    /// with the step's fixed values (walls, immersed bodies) taken from the initial guess,
+    /// i.e. the step's change of the free velocities in the operator's norm.
+    fn step_change_norm(&mut self) -> f64 {
+        let [wx, wr] = &mut self.work;
+        let mut sum = 0.0;
+        for c in 0..3 {
+            let n = self.u[c].len();
+            wx.resize(n, 0.0);
+            wr.resize(n, 0.0);
+            for idx in 0..n {
+                wx[idx] = if self.kind[c][idx] == UNKNOWN {
+                    self.u[c][idx]
+                } else {
+                    self.ustar[c][idx]
+                };
+            }
+            self.vel[c].residual(&self.rhs[c], wx, wr);
+            let r = norm(wr);
+            sum += r * r;
+        }
+        sum.sqrt()
     }
 
     /// Sets the mass coefficient of the momentum operators, rebuilds the immersed-body rows

@@ -11,6 +11,16 @@ const H: f64 = 1e-6;
 
 /// A periodic channel (x) with walls, a body force, and the given solvers.
 fn solver(cells: [usize; 3], kind: SolverKind, reuse: usize) -> FluidSolver {
+    solver_with(
+        cells,
+        kind,
+        reuse,
+        SolverOptions::default().velocity_change_tolerance,
+    )
+}
+
+/// [`solver`] with the momentum solves' step-change tolerance `change`.
+fn solver_with(cells: [usize; 3], kind: SolverKind, reuse: usize, change: f64) -> FluidSolver {
     let grid = Grid::new(DVec3::ZERO, cells, H).unwrap();
     let bc = BoundaryConditions::walls().periodic(0);
     let mut num = Numerics {
@@ -20,6 +30,7 @@ fn solver(cells: [usize; 3], kind: SolverKind, reuse: usize) -> FluidSolver {
     num.solvers.velocity = kind;
     num.solvers.pressure = kind;
     num.solvers.hierarchy_reuse = reuse;
+    num.solvers.velocity_change_tolerance = change;
     // A multigrid hierarchy of a few levels on the small grids.
     num.solvers.coarse_max_unknowns = 400;
     let mut fluid = FluidProperties::new(1000.0, 1e-6);
@@ -102,7 +113,24 @@ fn restart(
     reuse: usize,
     edit: impl Fn(&mut FluidSnapshot),
 ) -> (FluidSolver, FluidSolver, FluidSnapshot, usize) {
-    let mut a = solver(cells, kind, reuse);
+    restart_with(
+        cells,
+        kind,
+        reuse,
+        SolverOptions::default().velocity_change_tolerance,
+        edit,
+    )
+}
+
+/// [`restart`] with the momentum solves' step-change tolerance `change`.
+fn restart_with(
+    cells: [usize; 3],
+    kind: SolverKind,
+    reuse: usize,
+    change: f64,
+    edit: impl Fn(&mut FluidSnapshot),
+) -> (FluidSolver, FluidSolver, FluidSnapshot, usize) {
+    let mut a = solver_with(cells, kind, reuse, change);
     let mut rod_a = rod();
     let updates = run(&mut a, &mut rod_a, 12);
     // A pending momentum source is part of the state.
@@ -119,7 +147,7 @@ fn restart(
         bytes.len()
     );
     edit(&mut back);
-    let mut b = solver(cells, kind, reuse);
+    let mut b = solver_with(cells, kind, reuse, change);
     b.restore(&back).unwrap();
     let mut rod_b = rod_a.clone();
     run(&mut a, &mut rod_a, 12);
@@ -164,22 +192,31 @@ fn restart_with_multigrid_pcg_without_reuse_is_bitwise() {
 }
 
 /// With a reused MG-PCG hierarchy the snapshot says it is not bitwise, and the restart agrees
-/// to the solver tolerance.
+/// to the solver tolerance: 1e-6 of the largest velocity with the momentum solves stopped by
+/// the right-hand side alone (tolerance 1e-8, the default), 1e-4 with a step-change tolerance
+/// of 1e-5 (the two runs' solves stop at different points within it; measured 1.4e-5).
 #[test]
 fn restart_with_a_reused_hierarchy_agrees_to_tolerance() {
-    let (a, b, snap, _) = restart([24, 12, 12], SolverKind::MgPcg, 8, |_| {});
-    assert!(!snap.bitwise, "a reused hierarchy cannot restart bitwise");
-    let scale = a.velocity(0).iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let diff = (0..3)
-        .flat_map(|c| {
-            a.velocity(c)
-                .iter()
-                .zip(b.velocity(c))
-                .map(|(x, y)| (x - y).abs())
-        })
-        .fold(0.0f64, f64::max);
-    println!("reused hierarchy: max |du| {diff:e} of max |u| {scale:e} (tolerance 1e-6 relative)");
-    assert!(diff <= 1e-6 * scale, "max |du| {diff:e} > 1e-6 x {scale:e}");
+    for (change, tol) in [(0.0, 1e-6), (1e-5, 1e-4)] {
+        let (a, b, snap, _) = restart_with([24, 12, 12], SolverKind::MgPcg, 8, change, |_| {});
+        assert!(!snap.bitwise, "a reused hierarchy cannot restart bitwise");
+        let scale = a.velocity(0).iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let diff = (0..3)
+            .flat_map(|c| {
+                a.velocity(c)
+                    .iter()
+                    .zip(b.velocity(c))
+                    .map(|(x, y)| (x - y).abs())
+            })
+            .fold(0.0f64, f64::max);
+        println!(
+            "reused hierarchy, change tolerance {change:e}: max |du| {diff:e} of max |u| {scale:e} (reference 0, tolerance {tol:e} relative)"
+        );
+        assert!(
+            diff <= tol * scale,
+            "change tolerance {change:e}: max |du| {diff:e} > {tol:e} x {scale:e} (reference 0)"
+        );
+    }
 }
 
 /// Negative controls: without the last predicted velocity (the momentum solves' warm start),

@@ -346,6 +346,17 @@ fn sealed_pockets_match_direct() {
 }
 
 fn channel(solver: SolverKind) -> FluidSolver {
+    channel_with(solver, |n| {
+        n.solvers.velocity_tolerance = 1e-12;
+        n.solvers.pressure_tolerance = 1e-12;
+        // Tight solves: the right-hand side alone sets the momentum tolerance.
+        n.solvers.velocity_change_tolerance = 0.0;
+    })
+}
+
+/// [`channel`] with its numerics edited by `edit` (from the defaults, multigrid down to 64
+/// unknowns).
+fn channel_with(solver: SolverKind, edit: impl Fn(&mut Numerics)) -> FluidSolver {
     // A 3D channel with a pressure drop, a solid post from the geometry, advection on.
     let h = 1e-6;
     let grid = Grid::new(DVec3::ZERO, [24, 12, 8], h).unwrap();
@@ -361,9 +372,8 @@ fn channel(solver: SolverKind) -> FluidSolver {
     let mut num = Numerics::default();
     num.solvers.velocity = solver;
     num.solvers.pressure = solver;
-    num.solvers.velocity_tolerance = 1e-12;
-    num.solvers.pressure_tolerance = 1e-12;
     num.solvers.coarse_max_unknowns = 64;
+    edit(&mut num);
     FluidSolver::builder()
         .grid(grid)
         .fluid(FluidProperties::new(1000.0, 1e-6))
@@ -403,6 +413,72 @@ fn solvers_agree() {
             "{kind:?}: Q = {q:e} vs direct {q0:e}"
         );
     }
+}
+
+/// The momentum solves' step-change tolerance (`SolverOptions::velocity_change_tolerance`,
+/// issue #13) on the channel with a post, driven from rest, multigrid-PCG at the default
+/// tolerances: with 1e-5 the momentum solves take fewer iterations than with it
+/// off (0), the transient velocity agrees with the tight run to 1e-4 of the largest velocity
+/// (the accuracy the option trades), and the steady state (step 120) agrees to 1e-7 (the step's change
+/// vanishes there, so the right-hand-side tolerance governs again).
+#[test]
+fn step_change_tolerance_saves_iterations_within_accuracy() {
+    use ::validation::{Check, Tolerance, assert_checks};
+    let run = |change: f64, steps: usize| {
+        let mut s = channel_with(SolverKind::MgPcg, |n| {
+            n.solvers.velocity_change_tolerance = change;
+        });
+        let mut its = 0;
+        let mut early = Vec::new();
+        for step in 0..steps {
+            s.advance(1e-4, &[]).unwrap();
+            its += s
+                .last_stats()
+                .velocity
+                .iter()
+                .map(|v| v.iterations)
+                .sum::<usize>();
+            if step == 2 {
+                early = s.velocity(0).to_vec();
+            }
+        }
+        (its, early, s.velocity(0).to_vec())
+    };
+    let steps = 120;
+    let (its_tight, early_tight, end_tight) = run(0.0, steps);
+    let (its, early, end) = run(1e-5, steps);
+    let umax = end_tight.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let diff = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f64, f64::max)
+    };
+    let checks = vec![
+        Check::new(
+            "channel with post, 120 steps from rest",
+            "momentum iterations with the change tolerance / without (bound: 0.9)",
+            0.9,
+            its as f64 / its_tight as f64,
+            Tolerance::AtMost,
+        ),
+        Check::new(
+            "channel with post, step 3 (transient)",
+            "max |u − u_tight| / max |u|",
+            0.0,
+            diff(&early, &early_tight) / umax,
+            Tolerance::Absolute(1e-4),
+        ),
+        Check::new(
+            "channel with post, step 120 (steady)",
+            "max |u − u_tight| / max |u|",
+            0.0,
+            diff(&end, &end_tight) / umax,
+            Tolerance::Absolute(1e-7),
+        ),
+    ];
+    println!("momentum iterations: {its} with the change tolerance, {its_tight} without");
+    assert_checks(&checks);
 }
 
 /// Results are bitwise identical on 1 and 2 threads.
@@ -834,6 +910,41 @@ fn vcycle_preconditioner_is_symmetric() {
             asymmetry(n, &v),
             Tolerance::Absolute(1e-12),
         ));
+    }
+    assert_checks(&checks);
+}
+
+/// `smooth_from_zero` (the V-cycle's pre-smoother, issue #13) is the smoother applied to a
+/// zero field, whatever its input holds: on every small operator of `small_operators`
+/// (odd periodic sizes, solid blocks, singular and Helmholtz), 1 and 2 sweeps, a
+/// pseudo-random right-hand side and garbage in `x` on entry. Reference: zeroing `x` and
+/// `smooth(b, x, sweeps, false)`; tolerance 0 (the same operations on the same values).
+#[test]
+fn smoothing_from_zero_equals_zeroed_smoothing() {
+    use ::validation::{Check, Tolerance, assert_checks};
+    let mut checks = Vec::new();
+    for (desc, a) in small_operators() {
+        let n = a.len();
+        let b: Vec<f64> = (0..n)
+            .map(|i| noise(DVec3::new(i as f64, 1.0, 2.0), 7, 0))
+            .collect();
+        for sweeps in [1, 2] {
+            let mut reference = vec![0.0; n];
+            a.smooth(&b, &mut reference, sweeps, false);
+            let mut x: Vec<f64> = (0..n).map(|i| 1e3 + i as f64).collect();
+            a.smooth_from_zero(&b, &mut x, sweeps);
+            let diff = x
+                .iter()
+                .zip(&reference)
+                .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+            checks.push(Check::new(
+                format!("{desc}, {sweeps} sweep(s)"),
+                "max |smooth_from_zero − smooth from 0|",
+                0.0,
+                diff,
+                Tolerance::Absolute(0.0),
+            ));
+        }
     }
     assert_checks(&checks);
 }

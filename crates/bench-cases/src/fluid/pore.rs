@@ -78,6 +78,16 @@ impl PoreConfig {
         }
     }
 
+    /// [`PoreConfig::issue`] at about 4× the cells: the same channel at h = 0.3125 µm
+    /// (192 × 64 × 64 = 786k cells, 4.1×), so Δt at CFL 0.5 is ~1.6× smaller and
+    /// ν Δt / h² ~1.6× larger; the same spheres, warm-up and timed steps.
+    pub fn issue_4x(spheres: usize) -> Self {
+        Self {
+            spacing: 0.3125e-6,
+            ..Self::issue(spheres)
+        }
+    }
+
     /// The walls of [`PoreConfig::channel`].
     pub fn geometry(&self) -> Result<geometry::Geometry, geometry::GeometryError> {
         geometry::Geometry::constricted_channel(&self.channel)

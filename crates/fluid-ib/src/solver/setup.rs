@@ -197,6 +197,7 @@ impl FluidSolver {
             nl_old: zeros(),
             star_prev: zeros(),
             has_star: false,
+            work: [Vec::new(), Vec::new()],
             rhs: zeros(),
             p: vec![0.0; ncell],
             dp: vec![0.0; ncell],

@@ -164,4 +164,39 @@ impl Stencil {
             }
         }
     }
+
+    /// [`Stencil::smooth`] forward from `x = 0`, whatever `x` holds on entry: the first
+    /// half sweep of a zero field is `x = b / d` on the cells of colour 0 (their neighbour
+    /// sums vanish), so it is done without the neighbour sums and without zeroing `x` first
+    /// (the colour-1 half sweep then overwrites the other cells). The same iterate as zeroing
+    /// `x` and calling `smooth(b, x, sweeps, false)`; an operator with an odd periodic axis,
+    /// where cells of one colour are linked across the seam, takes that path.
+    pub fn smooth_from_zero(&self, b: &[f64], x: &mut [f64], sweeps: usize) {
+        let [nx, ny, nz] = self.dims.n;
+        let odd_periodic = (0..3).any(|d| self.dims.periodic[d] && self.dims.n[d] % 2 == 1);
+        if sweeps == 0 || odd_periodic {
+            x.iter_mut().for_each(|v| *v = 0.0);
+            self.smooth(b, x, sweeps, false);
+            return;
+        }
+        let nxy = nx * ny;
+        let id = &self.inv_diag;
+        let red = |k: usize, pl: &mut [f64]| {
+            let base = k * nxy;
+            for j in 0..ny {
+                let r = j * nx;
+                let start = (j + k) % 2;
+                let row = &mut pl[r..r + nx];
+                let br = &b[base + r..base + r + nx];
+                let ir = &id[base + r..base + r + nx];
+                for i in 0..nx {
+                    row[i] = if i % 2 == start { br[i] * ir[i] } else { 0.0 };
+                }
+            }
+        };
+        debug_assert_eq!(x.len(), nxy * nz);
+        super::for_each_plane(x, nxy, use_par(self.len()), red);
+        self.gs_color(b, x, 1, false);
+        self.smooth(b, x, sweeps - 1, false);
+    }
 }

@@ -37,6 +37,9 @@ pub fn c7_taylor_green_at(n: usize, solver: SolverKind) -> Result<TaylorGreenRes
     num.solvers.pressure = solver;
     num.solvers.pressure_tolerance = 1e-12;
     num.solvers.velocity_tolerance = 1e-12;
+    // Solver error far below the discretisation error being measured: the right-hand side
+    // alone sets the momentum tolerance.
+    num.solvers.velocity_change_tolerance = 0.0;
     let mut s = FluidSolver::builder()
         .grid(grid)
         .fluid(FluidProperties::new(1.0, nu))
