@@ -4,6 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+pub mod pore_foam;
+
 /// The anchor decks folder (`<project>/../shared/anchors`), if present.
 pub fn anchors_dir(root: &Path) -> Option<PathBuf> {
     let d = root.join("..").join("shared").join("anchors");

@@ -235,7 +235,7 @@ fn fluid(root: &Path) -> anyhow::Result<()> {
         println!("  OpenFOAM not installed (apt-get install openfoam): no ratio");
     }
 
-    pore(&rates)?;
+    pore(Some(&rates))?;
 
     let mc = fb::MicrochannelConfig::issue();
     println!(
@@ -272,8 +272,9 @@ const PORE_ROUNDS: usize = 3;
 
 /// Fluid bench 1b (issue #13): the pore channel without and with six moving spheres, 1 and 2
 /// threads, in interleaved rounds; cell-steps/s beside the cavity's (`cavity_rates`, 1 and 2
-/// threads, from the same run), iterations per solve and the time split.
-fn pore(cavity_rates: &[f64]) -> anyhow::Result<()> {
+/// threads, from the same run, when given), iterations per solve and the time split; then
+/// icoFoam on the same channel ([`pore_vs_icofoam`]).
+fn pore(cavity_rates: Option<&[f64]>) -> anyhow::Result<()> {
     use bench_cases::fluid as fb;
     let base = fb::PoreConfig::issue(0);
     let ch = base.channel;
@@ -305,8 +306,11 @@ fn pore(cavity_rates: &[f64]) -> anyhow::Result<()> {
         let p = f.phases;
         let share = |x: f64| 100.0 * x / p.total;
         println!(
-            "  {spheres} spheres, {threads} thread(s): {med:.4e} cell-steps/s (range {lo:.3e}–{hi:.3e}; {:.2} of the cavity's); {} cells, Δt {:.2e} s (νΔt/h² {:.0}), mean speed {:.2} mm/s; {:.0} B/cell; iterations per solve: velocity {:.2}, pressure {:.2}; time: advection {:.1} %, viscous {:.1} %, pressure {:.1} %, IB {:.1} % (operator updates {:.1} %), other {:.1} %",
-            med / cavity_rates[threads - 1],
+            "  {spheres} spheres, {threads} thread(s): {med:.4e} cell-steps/s (range {lo:.3e}–{hi:.3e}{}); {} cells, Δt {:.2e} s (νΔt/h² {:.0}), mean speed {:.2} mm/s; {:.0} B/cell; iterations per solve: velocity {:.2}, pressure {:.2}; time: advection {:.1} %, viscous {:.1} %, pressure {:.1} %, IB {:.1} % (operator updates {:.1} %), other {:.1} %",
+            cavity_rates.map_or(String::new(), |c| format!(
+                "; {:.2} of the cavity's",
+                med / c[threads - 1]
+            )),
             f.cells,
             f.dt,
             f.viscous_number,
@@ -329,6 +333,150 @@ fn pore(cavity_rates: &[f64]) -> anyhow::Result<()> {
         median[2] / median[0],
         median[3] / median[1]
     );
+    pore_vs_icofoam(&base, &runs[0], median[0])
+}
+
+/// icoFoam's Δt in the stable comparison run: rodflow's Δt over this (with 2 PISO and 2
+/// non-orthogonal correctors icoFoam is stable on the pore mesh only at ν Δt / h² of order 1;
+/// see `anchors::pore_foam`).
+const ICO_DT_DIVISOR: f64 = 100.0;
+/// Steps of the stable icoFoam run: 5.5 viscous times W²/(2π² ν) ≈ 2e-5 s at rodflow's
+/// Δt / 100, so that its flow rate has settled for the cross-check; the last
+/// `PoreConfig::steps` are timed.
+const ICO_STABLE_STEPS: usize = 200;
+/// Steps of the icoFoam run with the requested settings at rodflow's Δt (enough to see it
+/// diverge).
+const ICO_AS_ASKED_STEPS: usize = 4;
+
+/// icoFoam on the pore channel beside rodflow's static 1-thread runs `rod` (median rate
+/// `rod_rate`, cell-steps/s): the cell counts, a short run with the cavity anchor's PISO
+/// settings at rodflow's Δt, a stable run at Δt / [`ICO_DT_DIVISOR`] timed over its last
+/// steps, the ratios and the flow rates.
+fn pore_vs_icofoam(
+    cfg: &bench_cases::fluid::PoreConfig,
+    rod: &[bench_cases::fluid::PoreFigures],
+    rod_rate: f64,
+) -> anyhow::Result<()> {
+    use anchors::pore_foam as pf;
+    let blocks = pf::PoreBlocks::new(cfg)?;
+    let solver = bench_cases::fluid::pore_solver(cfg)?;
+    let n = solver.grid().n_cells();
+    let fluid = (0..n).filter(|&i| solver.cell_is_fluid(i)).count();
+    drop(solver);
+    let h = cfg.spacing;
+    let dy: Vec<f64> = blocks
+        .half_width
+        .iter()
+        .map(|w| 2.0 * w / blocks.ny as f64)
+        .collect();
+    println!(
+        "  icoFoam mesh: blockMesh, {} hex blocks, {} × {} × {} = {} cells (x, z spacing h; y spacing {:.3}–{:.3} µm, mean h); rodflow: {n} cells, {fluid} of them fluid (fluid volume / h³ = {:.0})",
+        blocks.nx.len(),
+        blocks.nx.iter().sum::<usize>(),
+        blocks.ny,
+        blocks.nz,
+        blocks.cells(),
+        dy.iter().copied().fold(f64::INFINITY, f64::min) * 1e6,
+        dy.iter().copied().fold(0.0, f64::max) * 1e6,
+        blocks.fluid_volume() / (h * h * h)
+    );
+    if !pf::openfoam_installed() {
+        println!("  OpenFOAM not installed (apt-get install openfoam): no ratio");
+        return Ok(());
+    }
+    let mut dts: Vec<f64> = rod.iter().map(|f| f.dt).collect();
+    let (dt, _, _) = median_range(&mut dts);
+    let mut secs: Vec<f64> = rod
+        .iter()
+        .map(|f| f.step_seconds / f.steps as f64)
+        .collect();
+    let (rod_step, _, _) = median_range(&mut secs);
+    let f0 = &rod[0];
+    // 1. The requested settings at rodflow's Δt.
+    let asked = pf::IcoSettings {
+        warmup_steps: 1,
+        steps: ICO_AS_ASKED_STEPS - 1,
+        ..pf::IcoSettings::rodflow(cfg, dt)
+    };
+    match pf::run_pore_icofoam(cfg, &asked, "asked") {
+        Ok(r) => {
+            let co: Vec<String> = r.max_courant.iter().map(|c| format!("{c:.3}")).collect();
+            println!(
+                "  icoFoam at rodflow's Δt {dt:.3e} s, PISO 2 correctors, 0 non-orthogonal, PCG+DIC p relTol {:e}, PBiCGStab+DILU U tol {:e}: {} — max Courant per step [{}]; {:.2} s CPU per step over steps 2–{} ({:.3e} cell-steps/s, {:.2}× rodflow's time per step); p iterations {:.0}, U {:.0} per step",
+                cfg.solvers.pressure_tolerance,
+                cfg.solvers.velocity_tolerance,
+                if r.stable(10.0) { "stable" } else { "DIVERGES" },
+                co.join(", "),
+                r.timed_cpu_seconds() / r.timed_steps() as f64,
+                r.steps_done,
+                r.timed_rate(),
+                r.timed_cpu_seconds() / r.timed_steps() as f64 / rod_step,
+                r.pressure_iterations,
+                r.velocity_iterations
+            );
+            let _ = std::fs::remove_dir_all(&r.dir);
+        }
+        Err(e) => println!("  icoFoam run at rodflow's Δt failed: {e:#}"),
+    }
+    // 2. The stable run.
+    let stable = pf::IcoSettings {
+        dt: dt / ICO_DT_DIVISOR,
+        warmup_steps: ICO_STABLE_STEPS - cfg.steps,
+        steps: cfg.steps,
+        pressure: pf::PressureSolver::Gamg,
+        correctors: 2,
+        non_orthogonal_correctors: 2,
+    };
+    let r = match pf::run_pore_icofoam(cfg, &stable, "stable") {
+        Ok(r) => r,
+        Err(e) => {
+            println!("  icoFoam stable run failed: {e:#}");
+            return Ok(());
+        }
+    };
+    let co_max = r.max_courant.last().copied().unwrap_or(f64::NAN);
+    let ico_step = r.timed_cpu_seconds() / r.timed_steps() as f64;
+    println!(
+        "  icoFoam stable run, 1 process: Δt {:.3e} s (rodflow's / {ICO_DT_DIVISOR}), PISO 2 correctors, 2 non-orthogonal, GAMG p relTol {:e}, {} steps ({}; last max Courant {co_max:.4}): {:.4e} cell-steps/s over the last {} steps ({:.3} s CPU per step; p iterations {:.0}, U {:.0} per step); whole process {:.1} s wall, {:.4e} cell-steps/s",
+        stable.dt,
+        cfg.solvers.pressure_tolerance,
+        r.steps_done,
+        if r.stable(10.0) {
+            "stable"
+        } else {
+            "NOT STABLE"
+        },
+        r.timed_rate(),
+        r.timed_steps(),
+        ico_step,
+        r.pressure_iterations,
+        r.velocity_iterations,
+        r.wall_seconds,
+        r.whole_rate()
+    );
+    let per_sim_time = (ico_step / stable.dt) / (rod_step / dt);
+    println!(
+        "  ratio rodflow (static channel, 0 spheres, 1 thread, {rod_rate:.4e} cell-steps/s wall on its {n} cells) / icoFoam (1 process): {:.2}× in cell-steps/s each on its own cells, {:.2}× per fluid cell ({fluid} vs {}), {:.2}× per step; per simulated second (icoFoam needs Δt / {ICO_DT_DIVISOR}): {:.0}×",
+        rod_rate / r.timed_rate(),
+        (rod_rate * fluid as f64 / n as f64) / r.timed_rate(),
+        r.cells,
+        ico_step / rod_step,
+        per_sim_time
+    );
+    let area = cfg.channel.width * cfg.channel.height;
+    let q_rod = f0.mean_speed * area;
+    println!(
+        "  flow-rate cross-check at t = {:.3e} s (icoFoam) vs rodflow's end: icoFoam inlet {:.5e} m³/s, outlet {:.5e} (mean speed {:.4} mm/s); rodflow inlet {:.5e}, throat {:.5e} (mean speed {:.4} mm/s): icoFoam / rodflow − 1 = {:+.2} %",
+        r.steps_done as f64 * stable.dt,
+        r.inlet_flow,
+        r.outlet_flow,
+        r.inlet_flow / area * 1e3,
+        q_rod,
+        f0.flow_rate,
+        f0.mean_speed * 1e3,
+        100.0 * (r.inlet_flow / q_rod - 1.0)
+    );
+    let _ = std::fs::remove_dir_all(&r.dir);
     Ok(())
 }
 
@@ -635,11 +783,14 @@ pub fn bench(root: &Path, what: &str) -> anyhow::Result<()> {
     match what {
         "dem" => dem(root),
         "fluid" => fluid(root),
+        "pore" => pore(None),
         "coupled" => coupled(),
         "output" => output(),
         "all" => dem(root)
             .and_then(|()| fluid(root))
             .and_then(|()| coupled()),
-        other => anyhow::bail!("unknown bench `{other}` (known: dem, fluid, coupled, output, all)"),
+        other => {
+            anyhow::bail!("unknown bench `{other}` (known: dem, fluid, pore, coupled, output, all)")
+        }
     }
 }

@@ -51,7 +51,8 @@ enum Cmd {
     },
     /// Benchmarks side by side with the peer codes when installed.
     Bench {
-        /// `dem`, `fluid`, `coupled`, `output` or `all`.
+        /// `dem`, `fluid`, `pore` (the pore channel of `fluid` alone, with icoFoam), `coupled`,
+        /// `output` or `all`.
         what: String,
     },
     /// Write a run file's frames, fluid slices and walls as ParaView files (VTP, VTI, PVD).
