@@ -336,22 +336,34 @@ fn pore(cavity_rates: Option<&[f64]>) -> anyhow::Result<()> {
     pore_vs_icofoam(&base, &runs[0], median[0])
 }
 
-/// icoFoam's Δt in the stable comparison run: rodflow's Δt over this (with 2 PISO and 2
-/// non-orthogonal correctors icoFoam is stable on the pore mesh only at ν Δt / h² of order 1;
-/// see `anchors::pore_foam`).
-const ICO_DT_DIVISOR: f64 = 100.0;
-/// Steps of the stable icoFoam run: 5.5 viscous times W²/(2π² ν) ≈ 2e-5 s at rodflow's
-/// Δt / 100, so that its flow rate has settled for the cross-check; the last
-/// `PoreConfig::steps` are timed.
-const ICO_STABLE_STEPS: usize = 200;
+/// ν Δt / Δy² on the mesh's finest y spacing (the throat's) of the stable icoFoam runs: with 2
+/// PISO and 2 non-orthogonal correctors icoFoam is stable on the pore mesh at 1, and diverges
+/// at 11 (`anchors::pore_foam`).
+const ICO_STABLE_DIFFUSION: f64 = 1.0;
 /// Steps of the icoFoam run with the requested settings at rodflow's Δt (enough to see it
 /// diverge).
 const ICO_AS_ASKED_STEPS: usize = 4;
+/// Length of the cross-check runs in viscous times `1 / (ν π² (1/W² + 1/H²))`, the decay
+/// time of the duct's slowest mode: the flow rate has settled to e^−6 ≈ 0.25 %.
+const SETTLE_VISCOUS_TIMES: f64 = 6.0;
+
+/// The stable Δt of icoFoam on `blocks` ([`ICO_STABLE_DIFFUSION`]).
+fn ico_stable_dt(blocks: &anchors::pore_foam::PoreBlocks, nu: f64) -> f64 {
+    let w = blocks
+        .half_width
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let dy = 2.0 * w / blocks.ny as f64;
+    ICO_STABLE_DIFFUSION * dy * dy / nu
+}
 
 /// icoFoam on the pore channel beside rodflow's static 1-thread runs `rod` (median rate
-/// `rod_rate`, cell-steps/s): the cell counts, a short run with the cavity anchor's PISO
-/// settings at rodflow's Δt, a stable run at Δt / [`ICO_DT_DIVISOR`] timed over its last
-/// steps, the ratios and the flow rates.
+/// `rod_rate`, cell-steps/s): the cell counts; a short run with the cavity anchor's PISO
+/// settings at rodflow's Δt; a stable run (smaller Δt, non-orthogonal correctors) of the same
+/// number of steps, timed over the last ones, and the ratios; and the flow rates of both
+/// codes at steady state on the mesh of spacing 2h (icoFoam needs ≈ 10⁴ stable steps to
+/// settle at h).
 fn pore_vs_icofoam(
     cfg: &bench_cases::fluid::PoreConfig,
     rod: &[bench_cases::fluid::PoreFigures],
@@ -391,7 +403,6 @@ fn pore_vs_icofoam(
         .map(|f| f.step_seconds / f.steps as f64)
         .collect();
     let (rod_step, _, _) = median_range(&mut secs);
-    let f0 = &rod[0];
     // 1. The requested settings at rodflow's Δt.
     let asked = pf::IcoSettings {
         warmup_steps: 1,
@@ -401,16 +412,16 @@ fn pore_vs_icofoam(
     match pf::run_pore_icofoam(cfg, &asked, "asked") {
         Ok(r) => {
             let co: Vec<String> = r.max_courant.iter().map(|c| format!("{c:.3}")).collect();
+            let step = r.timed_cpu_seconds() / r.timed_steps() as f64;
             println!(
-                "  icoFoam at rodflow's Δt {dt:.3e} s, PISO 2 correctors, 0 non-orthogonal, PCG+DIC p relTol {:e}, PBiCGStab+DILU U tol {:e}: {} — max Courant per step [{}]; {:.2} s CPU per step over steps 2–{} ({:.3e} cell-steps/s, {:.2}× rodflow's time per step); p iterations {:.0}, U {:.0} per step",
+                "  icoFoam at rodflow's Δt {dt:.3e} s, PISO 2 correctors, 0 non-orthogonal, PCG+DIC p relTol {:e}, PBiCGStab+DILU U tol {:e}: {} — max Courant per step [{}]; {step:.2} s CPU per step over steps 2–{} ({:.3e} cell-steps/s; {:.2}× rodflow's time per step); p iterations {:.0}, U {:.0} per step",
                 cfg.solvers.pressure_tolerance,
                 cfg.solvers.velocity_tolerance,
                 if r.stable(10.0) { "stable" } else { "DIVERGES" },
                 co.join(", "),
-                r.timed_cpu_seconds() / r.timed_steps() as f64,
                 r.steps_done,
                 r.timed_rate(),
-                r.timed_cpu_seconds() / r.timed_steps() as f64 / rod_step,
+                step / rod_step,
                 r.pressure_iterations,
                 r.velocity_iterations
             );
@@ -418,65 +429,96 @@ fn pore_vs_icofoam(
         }
         Err(e) => println!("  icoFoam run at rodflow's Δt failed: {e:#}"),
     }
-    // 2. The stable run.
+    // 2. The stable run: as many steps as rodflow's, the last ones timed.
     let stable = pf::IcoSettings {
-        dt: dt / ICO_DT_DIVISOR,
-        warmup_steps: ICO_STABLE_STEPS - cfg.steps,
+        dt: ico_stable_dt(&blocks, cfg.nu),
+        warmup_steps: cfg.warmup_steps,
         steps: cfg.steps,
         pressure: pf::PressureSolver::Gamg,
         correctors: 2,
         non_orthogonal_correctors: 2,
     };
-    let r = match pf::run_pore_icofoam(cfg, &stable, "stable") {
-        Ok(r) => r,
-        Err(e) => {
-            println!("  icoFoam stable run failed: {e:#}");
-            return Ok(());
+    match pf::run_pore_icofoam(cfg, &stable, "stable") {
+        Ok(r) => {
+            let co_max = r.max_courant.last().copied().unwrap_or(f64::NAN);
+            let ico_step = r.timed_cpu_seconds() / r.timed_steps() as f64;
+            println!(
+                "  icoFoam stable run, 1 process: Δt {:.3e} s (rodflow's / {:.0}; ν Δt / Δy² {ICO_STABLE_DIFFUSION} in the throat), PISO 2 correctors, 2 non-orthogonal, GAMG p relTol {:e}, {} steps ({}; last max Courant {co_max:.2e}): {:.4e} cell-steps/s over the last {} steps ({ico_step:.3} s CPU per step; p iterations {:.0}, U {:.0} per step); whole process {:.1} s wall, {:.4e} cell-steps/s",
+                stable.dt,
+                dt / stable.dt,
+                cfg.solvers.pressure_tolerance,
+                r.steps_done,
+                if r.stable(10.0) {
+                    "stable"
+                } else {
+                    "NOT STABLE"
+                },
+                r.timed_rate(),
+                r.timed_steps(),
+                r.pressure_iterations,
+                r.velocity_iterations,
+                r.wall_seconds,
+                r.whole_rate()
+            );
+            println!(
+                "  ratio rodflow (static channel, 0 spheres, 1 thread: {rod_rate:.4e} cell-steps/s, wall, on its {n} cells; {rod_step:.3} s per step) / icoFoam (1 process, stable run): {:.2}× in cell-steps/s each on its own cells, {:.2}× counting rodflow's fluid cells only, {:.2}× per step; per simulated second (icoFoam's Δt is {:.0}× smaller): {:.0}×",
+                rod_rate / r.timed_rate(),
+                (rod_rate * fluid as f64 / n as f64) / r.timed_rate(),
+                ico_step / rod_step,
+                dt / stable.dt,
+                (ico_step / stable.dt) / (rod_step / dt)
+            );
+            let _ = std::fs::remove_dir_all(&r.dir);
         }
+        Err(e) => println!("  icoFoam stable run failed: {e:#}"),
+    }
+    // 3. The flow rates at steady state, both codes at spacing 2h.
+    let coarse = bench_cases::fluid::PoreConfig {
+        spacing: 2.0 * cfg.spacing,
+        ..*cfg
     };
-    let co_max = r.max_courant.last().copied().unwrap_or(f64::NAN);
-    let ico_step = r.timed_cpu_seconds() / r.timed_steps() as f64;
-    println!(
-        "  icoFoam stable run, 1 process: Δt {:.3e} s (rodflow's / {ICO_DT_DIVISOR}), PISO 2 correctors, 2 non-orthogonal, GAMG p relTol {:e}, {} steps ({}; last max Courant {co_max:.4}): {:.4e} cell-steps/s over the last {} steps ({:.3} s CPU per step; p iterations {:.0}, U {:.0} per step); whole process {:.1} s wall, {:.4e} cell-steps/s",
-        stable.dt,
-        cfg.solvers.pressure_tolerance,
-        r.steps_done,
-        if r.stable(10.0) {
-            "stable"
-        } else {
-            "NOT STABLE"
-        },
-        r.timed_rate(),
-        r.timed_steps(),
-        ico_step,
-        r.pressure_iterations,
-        r.velocity_iterations,
-        r.wall_seconds,
-        r.whole_rate()
-    );
-    let per_sim_time = (ico_step / stable.dt) / (rod_step / dt);
-    println!(
-        "  ratio rodflow (static channel, 0 spheres, 1 thread, {rod_rate:.4e} cell-steps/s wall on its {n} cells) / icoFoam (1 process): {:.2}× in cell-steps/s each on its own cells, {:.2}× per fluid cell ({fluid} vs {}), {:.2}× per step; per simulated second (icoFoam needs Δt / {ICO_DT_DIVISOR}): {:.0}×",
-        rod_rate / r.timed_rate(),
-        (rod_rate * fluid as f64 / n as f64) / r.timed_rate(),
-        r.cells,
-        ico_step / rod_step,
-        per_sim_time
-    );
-    let area = cfg.channel.width * cfg.channel.height;
-    let q_rod = f0.mean_speed * area;
-    println!(
-        "  flow-rate cross-check at t = {:.3e} s (icoFoam) vs rodflow's end: icoFoam inlet {:.5e} m³/s, outlet {:.5e} (mean speed {:.4} mm/s); rodflow inlet {:.5e}, throat {:.5e} (mean speed {:.4} mm/s): icoFoam / rodflow − 1 = {:+.2} %",
-        r.steps_done as f64 * stable.dt,
-        r.inlet_flow,
-        r.outlet_flow,
-        r.inlet_flow / area * 1e3,
-        q_rod,
-        f0.flow_rate,
-        f0.mean_speed * 1e3,
-        100.0 * (r.inlet_flow / q_rod - 1.0)
-    );
-    let _ = std::fs::remove_dir_all(&r.dir);
+    let cb = pf::PoreBlocks::new(&coarse)?;
+    let ch = &cfg.channel;
+    let tau = 1.0
+        / (cfg.nu
+            * std::f64::consts::PI.powi(2)
+            * (1.0 / (ch.width * ch.width) + 1.0 / (ch.height * ch.height)));
+    let cdt = ico_stable_dt(&cb, cfg.nu);
+    let csteps = (SETTLE_VISCOUS_TIMES * tau / cdt).ceil() as usize;
+    let cset = pf::IcoSettings {
+        dt: cdt,
+        warmup_steps: csteps - 1,
+        steps: 1,
+        pressure: pf::PressureSolver::Gamg,
+        correctors: 2,
+        non_orthogonal_correctors: 2,
+    };
+    let rod2 = bench_cases::fluid::run_pore(&coarse, 1)?;
+    match pf::run_pore_icofoam(&coarse, &cset, "coarse") {
+        Ok(r) => {
+            let area = ch.width * ch.height;
+            let q_rod = rod2.mean_speed * area;
+            println!(
+                "  flow-rate cross-check at h = {:.1} µm, steady (icoFoam {} cells, {csteps} steps of {cdt:.2e} s = {SETTLE_VISCOUS_TIMES} viscous times of {tau:.2e} s, {}; rodflow {} cells, {} steps): icoFoam inlet {:.5e} m³/s, outlet {:.5e}; rodflow inlet {q_rod:.5e}, throat {:.5e}; icoFoam / rodflow − 1 = {:+.2} %; at h rodflow's inlet flow is {:.5e} m³/s",
+                coarse.spacing * 1e6,
+                r.cells,
+                if r.stable(10.0) {
+                    "stable"
+                } else {
+                    "NOT STABLE"
+                },
+                rod2.cells,
+                coarse.warmup_steps + coarse.steps,
+                r.inlet_flow,
+                r.outlet_flow,
+                rod2.flow_rate,
+                100.0 * (r.inlet_flow / q_rod - 1.0),
+                rod[0].mean_speed * area
+            );
+            let _ = std::fs::remove_dir_all(&r.dir);
+        }
+        Err(e) => println!("  icoFoam cross-check run failed: {e:#}"),
+    }
     Ok(())
 }
 

@@ -26,15 +26,17 @@
 //! smoother crawls); the pressure solver is PCG + DIC (the cavity anchor's) or GAMG.
 //!
 //! Stability. With the cavity anchor's PISO settings (2 correctors, no non-orthogonal
-//! corrector) icoFoam diverges on this mesh at rodflow's Δt, and at any Δt tried down to
-//! 1/200 of it: the ramps' cells are sheared by up to 44° (checkMesh), and the explicit
-//! non-orthogonal part of the pressure Laplacian, lagged a corrector, grows without bound;
-//! 2 non-orthogonal correctors cure that at small ν Δt / h², but not at rodflow's
-//! ν Δt / h² ≈ 200 (≈ 1000 on the throat's finer y spacing), where 2 PISO correctors
-//! do not converge the pressure–velocity coupling (a straight duct diverges there too, and
-//! is stable with 10 correctors at ν Δt / h² ≈ 20). [`IcoSettings`] therefore carries both
-//! counts, and the bench runs the requested settings briefly (to show the divergence) and a
-//! stable run at a smaller Δt for the timing and the flow-rate cross-check.
+//! corrector) icoFoam diverges on this mesh at rodflow's Δt (max Courant 0, 1.3, 6.9, 413 in
+//! the first four steps), and at every Δt tried down to 1/200 of it. Two causes: the ramps'
+//! cells are sheared by up to 44° (checkMesh), and without non-orthogonal correctors the
+//! lagged explicit part of the pressure Laplacian grows; and at rodflow's ν Δt / h² ≈ 200
+//! (≈ 1000 on the throat's finer y spacing) 2 PISO correctors do not converge the
+//! pressure–velocity coupling (a straight duct of the same section diverges at ν Δt / h² = 22
+//! with 2 correctors and is stable with 10). With 2 non-orthogonal correctors the pore mesh
+//! is stable at ν Δt / Δy² = 1 on the finest y spacing and still diverges at 11.
+//! [`IcoSettings`] therefore carries both counts; the bench runs the requested settings for
+//! a few steps (to show the divergence and their cost per step) and stable runs at the
+//! smaller Δt for the timing and the flow-rate cross-check.
 //!
 //! Never needed by `cargo test`: only [`run_pore_icofoam`] calls OpenFOAM.
 
