@@ -348,6 +348,13 @@ const ICO_AS_ASKED_STEPS: usize = 4;
 /// time of the duct's slowest mode: the flow rate has settled to e^−6 ≈ 0.25 %.
 const SETTLE_VISCOUS_TIMES: f64 = 6.0;
 
+/// Absolute floor (OpenFOAM `tolerance`) of the cross-check's pressure solves: near steady
+/// state `relTol 1e-8` of a vanishing initial residual is below round-off (measured
+/// 2026-12-17: final residuals ~1e-15 and 48 of the first 322 steps at GAMG's 5000-iteration
+/// cap, the run never finished). 1e-12 is above that floor and far below what the flow rate
+/// the check compares (to 0.01 %) depends on.
+const CROSS_CHECK_PRESSURE_FLOOR: f64 = 1e-12;
+
 /// The stable Δt of icoFoam on `blocks` ([`ICO_STABLE_DIFFUSION`]).
 fn ico_stable_dt(blocks: &anchors::pore_foam::PoreBlocks, nu: f64) -> f64 {
     let w = blocks
@@ -438,6 +445,7 @@ fn pore_vs_icofoam(
         pressure: pf::PressureSolver::Gamg,
         correctors: 2,
         non_orthogonal_correctors: 2,
+        pressure_floor: 0.0,
     };
     match pf::run_pore_icofoam(cfg, &stable, "stable") {
         Ok(r) => {
@@ -493,6 +501,7 @@ fn pore_vs_icofoam(
         pressure: pf::PressureSolver::Gamg,
         correctors: 2,
         non_orthogonal_correctors: 2,
+        pressure_floor: CROSS_CHECK_PRESSURE_FLOOR,
     };
     let rod2 = bench_cases::fluid::run_pore(&coarse, 1)?;
     match pf::run_pore_icofoam(&coarse, &cset, "coarse") {

@@ -89,6 +89,11 @@ pub struct IcoSettings {
     pub correctors: usize,
     /// Non-orthogonal correctors per PISO corrector (`nNonOrthogonalCorrectors`).
     pub non_orthogonal_correctors: usize,
+    /// Absolute floor of the pressure solves (OpenFOAM's `tolerance` on the normalised
+    /// residual; 0: `relTol` alone, as rodflow's relative tolerance). A run to steady state
+    /// needs one: there the pressure correction's initial residual falls towards round-off
+    /// and `relTol` alone asks for less than round-off (the solves then run to `maxIter`).
+    pub pressure_floor: f64,
 }
 
 impl IcoSettings {
@@ -102,6 +107,7 @@ impl IcoSettings {
             pressure: PressureSolver::PcgDic,
             correctors: 2,
             non_orthogonal_correctors: 0,
+            pressure_floor: 0.0,
         }
     }
 
@@ -290,6 +296,7 @@ pub fn fv_solution(cfg: &PoreConfig, set: &IcoSettings) -> String {
     let non_orth = set.non_orthogonal_correctors;
     let ptol = cfg.solvers.pressure_tolerance;
     let utol = cfg.solvers.velocity_tolerance;
+    let pfloor = set.pressure_floor;
     let p = match pressure {
         PressureSolver::PcgDic => "solver          PCG;\n        preconditioner  DIC;".to_string(),
         PressureSolver::Gamg => {
@@ -299,7 +306,7 @@ pub fn fv_solution(cfg: &PoreConfig, set: &IcoSettings) -> String {
     let mut s = foam_header("dictionary", "system", "fvSolution");
     let _ = write!(
         s,
-        "solvers\n{{\n    p\n    {{\n        {p}\n        tolerance       0;\n        relTol          {ptol:e};\n        maxIter         5000;\n    }}\n\n    \
+        "solvers\n{{\n    p\n    {{\n        {p}\n        tolerance       {pfloor:e};\n        relTol          {ptol:e};\n        maxIter         5000;\n    }}\n\n    \
          pFinal\n    {{\n        $p;\n    }}\n\n    \
          U\n    {{\n        solver          PBiCGStab;\n        preconditioner  DILU;\n        tolerance       {utol:e};\n        relTol          0;\n        maxIter         5000;\n    }}\n}}\n\n\
          PISO\n{{\n    nCorrectors     {correctors};\n    nNonOrthogonalCorrectors {non_orth};\n    pRefCell        0;\n    pRefValue       0;\n}}\n"
@@ -754,6 +761,19 @@ mod tests {
         assert!(
             fvs.contains("relTol          1e-8;") && fvs.contains("PCG"),
             "fvSolution: reference PCG with relTol 1e-8, measured:\n{fvs}"
+        );
+        assert!(
+            fvs.contains("tolerance       0e0;\n        relTol          1e-8;"),
+            "fvSolution: reference p `tolerance 0` (relTol alone) for rodflow's settings, measured:\n{fvs}"
+        );
+        let floored = IcoSettings {
+            pressure_floor: 1e-12,
+            ..IcoSettings::rodflow(&cfg, 5.5e-5)
+        };
+        let fvf = fv_solution(&cfg, &floored);
+        assert!(
+            fvf.contains("tolerance       1e-12;\n        relTol          1e-8;"),
+            "fvSolution: reference p `tolerance 1e-12` with the floor set, measured:\n{fvf}"
         );
         let _ = std::fs::remove_dir_all(&dir);
     }
